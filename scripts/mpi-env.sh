@@ -1,0 +1,8 @@
+# Sourced by the scripts: lets OpenMPI run as root (CI and containers) and on few cores.
+if [ "$(id -u)" -eq 0 ]; then
+    export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+fi
+export OMPI_MCA_rmaps_base_oversubscribe=1
+# Avoid the "no network interface" noise and slow start-up on machines without a network.
+export OMPI_MCA_btl="self,vader"
+export HDF5_USE_FILE_LOCKING=FALSE

@@ -1,0 +1,105 @@
+//! Checkpoints: the full state needed to continue bit for bit — per particle id, species,
+//! body, x, v, f (the integrator's f(t)), image counts and the MSD payload; the step; the
+//! observable accumulators. Written by rank 0 to `<path>.tmp`, then renamed, so a crash
+//! mid-write never leaves a half checkpoint under the real name.
+
+use crate::output::h5::H5File;
+use crate::particles::Particles;
+use std::path::Path;
+
+/// Words per particle before the extra payload.
+pub const FIXED_WORDS: usize = 15;
+const FORMAT: i64 = 1;
+
+/// Appends this rank's owned particles as rows.
+pub fn pack_local(p: &Particles, out: &mut Vec<f64>) {
+    out.clear();
+    let st = p.extra_stride;
+    for i in 0..p.n_local {
+        out.push(p.id[i] as f64);
+        out.push(p.species[i] as f64);
+        out.push(p.body[i] as f64);
+        out.extend_from_slice(&p.x[i]);
+        out.extend_from_slice(&p.v[i]);
+        out.extend_from_slice(&p.f[i]);
+        out.extend(p.image[i].iter().map(|&k| k as f64));
+        out.extend_from_slice(&p.extra[i * st..(i + 1) * st]);
+    }
+}
+
+/// Rows reordered by particle id (the first word).
+pub fn sort_rows(rows: &[f64], width: usize) -> Vec<f64> {
+    let mut idx: Vec<usize> = (0..rows.len() / width).collect();
+    idx.sort_by_key(|&i| rows[i * width] as u64);
+    let mut out = Vec::with_capacity(rows.len());
+    for i in idx {
+        out.extend_from_slice(&rows[i * width..(i + 1) * width]);
+    }
+    out
+}
+
+pub struct Loaded {
+    pub step: u64,
+    pub wall_seconds: f64,
+    pub width: usize,
+    pub rows: Vec<f64>,
+    pub observer: Vec<f64>,
+    pub scene_toml: String,
+}
+
+#[allow(clippy::too_many_arguments)]
+pub fn write(
+    path: &Path,
+    step: u64,
+    wall_seconds: f64,
+    n_ranks: usize,
+    rows_sorted: &[f64],
+    width: usize,
+    observer: &[f64],
+    scene_toml: &str,
+) -> Result<(), String> {
+    let tmp = path.with_extension("h5.tmp");
+    {
+        let f = H5File::create(&tmp)?;
+        f.write_string("/checkpoint/scene_toml", scene_toml)?;
+        f.write_f64("/checkpoint/particles", rows_sorted, &[rows_sorted.len() / width, width])?;
+        f.write_f64("/checkpoint/observer", observer, &[observer.len()])?;
+        f.set_attr_i64("/checkpoint", "step", step as i64)?;
+        f.set_attr_i64("/checkpoint", "format", FORMAT)?;
+        f.set_attr_i64("/checkpoint", "n_ranks", n_ranks as i64)?;
+        f.set_attr_f64("/checkpoint", "wall_seconds", wall_seconds)?;
+        f.flush()?;
+    }
+    std::fs::rename(&tmp, path).map_err(|e| format!("cannot rename checkpoint '{}' to '{}': {e}", tmp.display(), path.display()))
+}
+
+pub fn read(path: &Path) -> Result<Loaded, String> {
+    let f = H5File::open_read(path)?;
+    let bad = |what: &str| format!("'{}' is not a dpd-par checkpoint ({what})", path.display());
+    if !f.exists("/checkpoint/particles") {
+        return Err(bad("no /checkpoint/particles"));
+    }
+    let (rows, shape) = f.read_f64("/checkpoint/particles")?;
+    if shape.len() != 2 || shape[1] < FIXED_WORDS {
+        return Err(bad("particle table has the wrong shape"));
+    }
+    let (observer, _) = f.read_f64("/checkpoint/observer")?;
+    let step = read_attr_i64(&f, "step").ok_or_else(|| bad("no step attribute"))?;
+    let wall = read_attr_f64(&f, "wall_seconds").unwrap_or(0.0);
+    Ok(Loaded {
+        step: step as u64,
+        wall_seconds: wall,
+        width: shape[1],
+        rows,
+        observer,
+        scene_toml: f.read_string("/checkpoint/scene_toml").unwrap_or_default(),
+    })
+}
+
+fn read_attr_i64(f: &H5File, name: &str) -> Option<i64> {
+    f.get_attr_i64("/checkpoint", name).ok()
+}
+
+fn read_attr_f64(f: &H5File, name: &str) -> Option<f64> {
+    f.get_attr_f64("/checkpoint", name).ok()
+}

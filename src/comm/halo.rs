@@ -1,0 +1,146 @@
+//! The halo verbs, in the order one step calls them (see `sim.rs`):
+//! - **exchange**: owned particles whose column now belongs to a neighbour move there;
+//! - **borders**: each rank sends its first and last owned column to its neighbours, which
+//!   append them as ghosts (left ghosts, then right ghosts); send ranges are remembered;
+//! - **forward**: refresh a per-particle field (v~ for DPD) of the ghosts from their owners.
+//!
+//! Messages are flat `f64` words; integers travel as exact small values or raw bits.
+
+use super::Transport;
+use crate::domain::Decomposition;
+use crate::particles::Particles;
+
+/// Words per ghost record: id, species, x.
+const GHOST_WORDS: usize = 5;
+/// Words per migrating particle before its extra payload: id, species, body, x, v, vt, image.
+const MIGRATE_WORDS: usize = 15;
+
+/// A particle that moved further than one neighbouring slab in one step.
+#[derive(Clone, Copy, Debug)]
+pub struct LostParticle {
+    pub id: u32,
+    pub x: [f64; 3],
+}
+
+#[derive(Default)]
+pub struct Halo {
+    send_left: Vec<f64>,
+    send_right: Vec<f64>,
+    recv_left: Vec<f64>,
+    recv_right: Vec<f64>,
+    /// Owned ranges sent as ghosts to the left and to the right neighbour.
+    pub sent_left: (usize, usize),
+    pub sent_right: (usize, usize),
+    /// Ghost ranges received from the left and the right neighbour.
+    pub ghosts_left: (usize, usize),
+    pub ghosts_right: (usize, usize),
+}
+
+impl Halo {
+    /// Migration. Returns the first particle that could not be placed (it stays here; the
+    /// caller turns it into an instability error after the collective calls completed).
+    pub fn exchange(&mut self, t: &dyn Transport, p: &mut Particles, dec: &Decomposition) -> Option<LostParticle> {
+        self.send_left.clear();
+        self.send_right.clear();
+        let mut lost = None;
+        let stride = p.extra_stride;
+        let (left, right) = (dec.left(), dec.right());
+        let mut i = 0;
+        while i < p.n_local {
+            let owner = dec.owner(&p.x[i]);
+            if owner == dec.rank {
+                i += 1;
+                continue;
+            }
+            let buf = if owner == left {
+                &mut self.send_left
+            } else if owner == right {
+                &mut self.send_right
+            } else {
+                lost.get_or_insert(LostParticle { id: p.id[i], x: p.x[i] });
+                i += 1;
+                continue;
+            };
+            buf.push(p.id[i] as f64);
+            buf.push(p.species[i] as f64);
+            buf.push(p.body[i] as f64);
+            buf.extend_from_slice(&p.x[i]);
+            buf.extend_from_slice(&p.v[i]);
+            buf.extend_from_slice(&p.vt[i]);
+            buf.extend(p.image[i].iter().map(|&k| k as f64));
+            buf.extend_from_slice(&p.extra[i * stride..(i + 1) * stride]);
+            p.swap_remove_local(i);
+        }
+        t.shift(&self.send_left, &self.send_right, &mut self.recv_left, &mut self.recv_right);
+        for buf in [&self.recv_left, &self.recv_right] {
+            for r in buf.chunks_exact(MIGRATE_WORDS + stride) {
+                p.push_local(
+                    r[0] as u32,
+                    r[1] as u16,
+                    r[2] as u16,
+                    [r[3], r[4], r[5]],
+                    [r[6], r[7], r[8]],
+                    [r[9], r[10], r[11]],
+                    [0.0; 3],
+                    [r[12] as i32, r[13] as i32, r[14] as i32],
+                    &r[MIGRATE_WORDS..],
+                );
+            }
+        }
+        lost
+    }
+
+    /// Ghost creation. `first_col` and `last_col` are the owned index ranges of the first and
+    /// last owned column (owned particles must be cell-sorted and ghosts cleared).
+    pub fn borders(&mut self, t: &dyn Transport, p: &mut Particles, first_col: (usize, usize), last_col: (usize, usize)) {
+        debug_assert_eq!(p.n_local, p.x.len());
+        self.sent_left = first_col;
+        self.sent_right = last_col;
+        pack_ghosts(&mut self.send_left, p, first_col);
+        pack_ghosts(&mut self.send_right, p, last_col);
+        t.shift(&self.send_left, &self.send_right, &mut self.recv_left, &mut self.recv_right);
+        let a = p.n_total();
+        unpack_ghosts(&self.recv_left, p);
+        let b = p.n_total();
+        unpack_ghosts(&self.recv_right, p);
+        self.ghosts_left = (a, b);
+        self.ghosts_right = (b, p.n_total());
+    }
+
+    /// Copies `field` of the sent owned particles into their ghost copies.
+    pub fn forward(&mut self, t: &dyn Transport, field: &mut [[f64; 3]]) {
+        self.send_left.clear();
+        self.send_right.clear();
+        for v in &field[self.sent_left.0..self.sent_left.1] {
+            self.send_left.extend_from_slice(v);
+        }
+        for v in &field[self.sent_right.0..self.sent_right.1] {
+            self.send_right.extend_from_slice(v);
+        }
+        t.shift(&self.send_left, &self.send_right, &mut self.recv_left, &mut self.recv_right);
+        for (dst, src) in field[self.ghosts_left.0..self.ghosts_left.1].iter_mut().zip(self.recv_left.chunks_exact(3)) {
+            *dst = [src[0], src[1], src[2]];
+        }
+        for (dst, src) in field[self.ghosts_right.0..self.ghosts_right.1].iter_mut().zip(self.recv_right.chunks_exact(3)) {
+            *dst = [src[0], src[1], src[2]];
+        }
+    }
+}
+
+fn pack_ghosts(buf: &mut Vec<f64>, p: &Particles, range: (usize, usize)) {
+    buf.clear();
+    for i in range.0..range.1 {
+        buf.push(p.id[i] as f64);
+        buf.push(p.species[i] as f64);
+        buf.extend_from_slice(&p.x[i]);
+    }
+}
+
+fn unpack_ghosts(buf: &[f64], p: &mut Particles) {
+    for r in buf.chunks_exact(GHOST_WORDS) {
+        p.id.push(r[0] as u32);
+        p.species.push(r[1] as u16);
+        p.x.push([r[2], r[3], r[4]]);
+        p.vt.push([0.0; 3]);
+    }
+}

@@ -1,0 +1,219 @@
+//! Geometry: the periodic box, its global cell columns and the slab each rank owns.
+//!
+//! The box is cut into `ncx` global columns along x, each at least `rc` wide; rank r owns
+//! the contiguous columns `[r*ncx/P, (r+1)*ncx/P)`. Ownership is decided from the column of a
+//! particle's wrapped x, so every rank agrees on it to the bit.
+
+/// Periodic orthorhombic box `[0, L)^3`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SimBox {
+    pub length: [f64; 3],
+    half: [f64; 3],
+}
+
+impl SimBox {
+    pub fn new(length: [f64; 3]) -> Self {
+        SimBox { length, half: [length[0] * 0.5, length[1] * 0.5, length[2] * 0.5] }
+    }
+
+    pub fn volume(&self) -> f64 {
+        self.length[0] * self.length[1] * self.length[2]
+    }
+
+    /// Minimum-image difference `a - b` per component, from wrapped coordinates.
+    ///
+    /// Every rank computes pair separations with this one rule from the stored (wrapped)
+    /// coordinates, never from shifted ghost copies, so a pair has the same bits everywhere.
+    #[inline(always)]
+    pub fn min_image(&self, a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
+        let mut d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+        for k in 0..3 {
+            if d[k] > self.half[k] {
+                d[k] -= self.length[k];
+            } else if d[k] < -self.half[k] {
+                d[k] += self.length[k];
+            }
+        }
+        d
+    }
+
+    /// Wraps `x` into `[0, L)` and records the crossing in `image` (for unwrapped MSD).
+    #[inline(always)]
+    pub fn wrap(&self, x: &mut [f64; 3], image: &mut [i32; 3]) {
+        for k in 0..3 {
+            let l = self.length[k];
+            if x[k] >= l {
+                x[k] -= l;
+                image[k] += 1;
+                if x[k] >= l {
+                    // Only a particle that flew more than a box length lands here; the
+                    // instability check reports it, this keeps the state in range meanwhile.
+                    x[k] = x[k].rem_euclid(l);
+                }
+            } else if x[k] < 0.0 {
+                x[k] += l;
+                image[k] -= 1;
+                if x[k] >= l || x[k] < 0.0 {
+                    x[k] = x[k].rem_euclid(l);
+                    if x[k] >= l {
+                        x[k] = 0.0;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The slab decomposition along x and the cell grid inside one slab.
+#[derive(Clone, Debug)]
+pub struct Decomposition {
+    pub rank: usize,
+    pub nranks: usize,
+    /// Global number of cell columns along x.
+    pub ncx_global: usize,
+    /// First global column owned here, and how many.
+    pub col0: usize,
+    pub ncx: usize,
+    /// Cells along y and z (periodic inside the rank).
+    pub ncy: usize,
+    pub ncz: usize,
+    /// Cell widths.
+    pub cell: [f64; 3],
+    inv_cell: [f64; 3],
+    /// First column of every rank plus the end, for ownership look-ups.
+    col_start: Vec<usize>,
+}
+
+impl Decomposition {
+    /// Largest rank count a box allows: one column (>= rc) per rank.
+    pub fn max_ranks(length_x: f64, rc: f64) -> usize {
+        (length_x / rc).floor() as usize
+    }
+
+    pub fn new(bx: &SimBox, rc: f64, rank: usize, nranks: usize) -> Self {
+        let ncx_global = Self::max_ranks(bx.length[0], rc).max(1);
+        let ncy = (bx.length[1] / rc).floor() as usize;
+        let ncz = (bx.length[2] / rc).floor() as usize;
+        let col_start: Vec<usize> = (0..=nranks).map(|r| r * ncx_global / nranks).collect();
+        let cell = [
+            bx.length[0] / ncx_global as f64,
+            bx.length[1] / ncy as f64,
+            bx.length[2] / ncz as f64,
+        ];
+        Decomposition {
+            rank,
+            nranks,
+            ncx_global,
+            col0: col_start[rank],
+            ncx: col_start[rank + 1] - col_start[rank],
+            ncy,
+            ncz,
+            cell,
+            inv_cell: [1.0 / cell[0], 1.0 / cell[1], 1.0 / cell[2]],
+            col_start,
+        }
+    }
+
+    pub fn left(&self) -> usize {
+        (self.rank + self.nranks - 1) % self.nranks
+    }
+
+    pub fn right(&self) -> usize {
+        (self.rank + 1) % self.nranks
+    }
+
+    /// Slab bounds in x.
+    pub fn slab(&self) -> (f64, f64) {
+        (self.col0 as f64 * self.cell[0], (self.col0 + self.ncx) as f64 * self.cell[0])
+    }
+
+    /// Global column of a wrapped x.
+    #[inline(always)]
+    pub fn global_column(&self, x: f64) -> usize {
+        ((x * self.inv_cell[0]) as usize).min(self.ncx_global - 1)
+    }
+
+    /// Rank owning global column `c`.
+    pub fn owner_of_column(&self, c: usize) -> usize {
+        // col_start is sorted; partition_point finds the first start beyond c.
+        self.col_start.partition_point(|&s| s <= c) - 1
+    }
+
+    pub fn owner(&self, x: &[f64; 3]) -> usize {
+        self.owner_of_column(self.global_column(x[0]))
+    }
+
+    /// Columns per rank, for the start-up report.
+    pub fn columns_of(&self, r: usize) -> usize {
+        self.col_start[r + 1] - self.col_start[r]
+    }
+
+    /// Number of cells of the extended grid (one ghost column each side).
+    pub fn n_ext_cells(&self) -> usize {
+        (self.ncx + 2) * self.ncy * self.ncz
+    }
+
+    /// Extended-grid cell of a particle whose local column is `cx_ext` (0 = left ghosts,
+    /// 1..=ncx owned, ncx+1 = right ghosts).
+    #[inline(always)]
+    pub fn cell_index(&self, cx_ext: usize, x: &[f64; 3]) -> usize {
+        let cy = ((x[1] * self.inv_cell[1]) as usize).min(self.ncy - 1);
+        let cz = ((x[2] * self.inv_cell[2]) as usize).min(self.ncz - 1);
+        (cx_ext * self.ncy + cy) * self.ncz + cz
+    }
+
+    /// Extended column of an owned particle.
+    #[inline(always)]
+    pub fn local_column(&self, x: f64) -> usize {
+        let c = self.global_column(x);
+        debug_assert!(c >= self.col0 && c < self.col0 + self.ncx);
+        c - self.col0 + 1
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn min_image_is_antisymmetric_and_short() {
+        let b = SimBox::new([10.0, 8.0, 6.0]);
+        let p = [0.2, 7.9, 3.0];
+        let q = [9.7, 0.1, 5.9];
+        let d = b.min_image(&p, &q);
+        let e = b.min_image(&q, &p);
+        for k in 0..3 {
+            assert_eq!(d[k], -e[k]);
+            assert!(d[k].abs() <= b.length[k] / 2.0);
+        }
+        assert!((d[0] - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn ownership_covers_every_column_once() {
+        let b = SimBox::new([10.0, 10.0, 10.0]);
+        for p in 1..=10 {
+            let d = Decomposition::new(&b, 1.0, 0, p);
+            let total: usize = (0..p).map(|r| d.columns_of(r)).sum();
+            assert_eq!(total, 10);
+            for c in 0..10 {
+                let r = d.owner_of_column(c);
+                let dr = Decomposition::new(&b, 1.0, r, p);
+                assert!(c >= dr.col0 && c < dr.col0 + dr.ncx);
+            }
+        }
+    }
+
+    #[test]
+    fn wrap_counts_images() {
+        let b = SimBox::new([10.0, 10.0, 10.0]);
+        let mut x = [10.5, -0.25, 3.0];
+        let mut img = [0; 3];
+        b.wrap(&mut x, &mut img);
+        assert_eq!(img, [1, -1, 0]);
+        assert!((x[0] - 0.5).abs() < 1e-12 && (x[1] - 9.75).abs() < 1e-12);
+        let mut y = [-1e-18, 0.0, 0.0];
+        b.wrap(&mut y, &mut img);
+        assert!(y[0] >= 0.0 && y[0] < 10.0);
+    }
+}

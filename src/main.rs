@@ -1,0 +1,73 @@
+//! `dpd-par SCENE.toml [--output FILE] [--steps N] [--set key.path=value ...] [--check]
+//! [--restart CHECKPOINT]`. Exit codes: 0 done (or interrupted with a checkpoint), 2 bad input,
+//! 3 unstable run, 4 I/O failure mid-run.
+
+use clap::Parser;
+use dpd_par::comm::mpi_transport::MpiTransport;
+use dpd_par::run::{run, Options};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+#[derive(Parser, Debug)]
+#[command(name = "dpd-par", version, about = "Parallel DPD, bit-for-bit identical on any rank count")]
+struct Cli {
+    /// Scene file (TOML).
+    scene: String,
+    /// Output HDF5 file (overrides output.file).
+    #[arg(long)]
+    output: Option<String>,
+    /// Total steps counted from step 0 (overrides run.steps).
+    #[arg(long)]
+    steps: Option<u64>,
+    /// Override a scene key: --set run.dt=0.005 (the value is TOML; a bare word is a string).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    /// Validate and print the resolved scene without running.
+    #[arg(long)]
+    check: bool,
+    /// Continue from a checkpoint written by output.checkpoint_every or a signal.
+    #[arg(long)]
+    restart: Option<String>,
+    /// Print nothing but errors.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn main() {
+    let cli = Cli::parse();
+    std::panic::set_hook(Box::new(|info| {
+        eprintln!("internal error (please report): {info}");
+        std::process::exit(70);
+    }));
+    let code = {
+        let Some(universe) = mpi::initialize() else {
+            eprintln!("error: MPI could not be initialised");
+            std::process::exit(2);
+        };
+        let t = MpiTransport::new(universe.world());
+        let stop = Arc::new(AtomicBool::new(false));
+        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            let _ = signal_hook::flag::register(sig, Arc::clone(&stop));
+        }
+        let opts = Options {
+            scene: cli.scene,
+            output: cli.output,
+            steps: cli.steps,
+            sets: cli.sets,
+            check: cli.check,
+            restart: cli.restart,
+            quiet: cli.quiet,
+        };
+        match run(&t, &opts, stop) {
+            Ok(_) => 0,
+            Err(f) => {
+                if dpd_par::comm::Transport::rank(&t) == 0 {
+                    eprintln!("{f}");
+                }
+                f.exit_code()
+            }
+        }
+        // `universe` drops here: MPI_Finalize on every rank before exiting.
+    };
+    std::process::exit(code);
+}

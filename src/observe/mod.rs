@@ -1,0 +1,419 @@
+//! Observables as global reductions. At a sample step every rank fills its part of one flat
+//! buffer ([`Observer::fill_local`]); the caller sums it over ranks and hands it back
+//! ([`Observer::absorb`]). Only what the scene asks for is in the buffer. This module never
+//! calls MPI.
+
+pub mod msd;
+pub mod rdf;
+
+use crate::domain::SimBox;
+use crate::particles::Particles;
+use crate::stats::{BlockAverager, Estimate};
+use msd::MsdTracker;
+use nalgebra::{Matrix2, Vector2};
+
+/// What to observe, resolved from the scene.
+#[derive(Clone, Debug)]
+pub struct ObserveSpec {
+    pub every: u64,
+    pub first: u64,
+    pub dt: f64,
+    pub kt: f64,
+    pub n_bodies: usize,
+    pub momentum: bool,
+    pub drag: bool,
+    pub streaming: bool,
+    /// (axis, bins)
+    pub profile: Option<(usize, usize)>,
+    /// (g, number density of free particles, rc) of the reverse-Poiseuille forcing.
+    pub viscosity: Option<(f64, f64, f64)>,
+    /// (window, origins, fit_from)
+    pub msd: Option<(f64, usize, f64)>,
+    pub rdf: Option<(f64, usize, u64)>,
+    /// Total momentum is conserved (no frozen particles, no body force): 3N - 3 dof.
+    pub momentum_conserved: bool,
+}
+
+/// Offsets into the reduction buffer.
+struct Layout {
+    drag: usize,
+    streaming: usize,
+    profile: usize,
+    msd: usize,
+}
+
+pub struct Observer {
+    pub spec: ObserveSpec,
+    layout: Layout,
+    pub buf: Vec<f64>,
+    bx: SimBox,
+    n_free: f64,
+    pub temperature: BlockAverager,
+    pub drag: [BlockAverager; 3],
+    pub streaming: [BlockAverager; 3],
+    /// Samples of the Poiseuille amplitude A (u = A shape(z) + c); mu = n g / (2 A).
+    pub amplitude: BlockAverager,
+    fit_weights: Vec<f64>,
+    /// Time-summed profile: per bin (count, mass, px, py, pz).
+    pub profile_sum: Vec<f64>,
+    pub profile_samples: u64,
+    pub msd: Option<MsdTracker>,
+    pub rdf: Option<rdf::Rdf>,
+    pub samples: u64,
+    // Instantaneous values of the last sample, for the time series.
+    pub last_temperature: f64,
+    pub last_momentum: [f64; 3],
+    pub last_drag: Vec<[f64; 3]>,
+    pub last_streaming: [f64; 3],
+}
+
+const PROFILE_FIELDS: usize = 5;
+
+impl Observer {
+    pub fn new(spec: ObserveSpec, bx: SimBox, n_free: usize) -> Self {
+        let mut len = 4;
+        let drag = len;
+        if spec.drag {
+            len += 3 * spec.n_bodies;
+        }
+        let streaming = len;
+        if spec.streaming {
+            len += 3;
+        }
+        let profile = len;
+        if let Some((_, bins)) = spec.profile {
+            len += PROFILE_FIELDS * bins;
+        }
+        let msd_at = len;
+        let msd = spec.msd.map(|(w, o, f)| MsdTracker::new(w, o, f, spec.dt, spec.every, spec.first));
+        if let Some(m) = &msd {
+            len += m.n_sums();
+        }
+        let fit_weights = match (spec.viscosity, spec.profile) {
+            (Some((_, _, rc)), Some((_, bins))) => poiseuille_weights(bx.length[2], bins, rc),
+            _ => Vec::new(),
+        };
+        let bins = spec.profile.map(|p| p.1).unwrap_or(0);
+        Observer {
+            buf: vec![0.0; len],
+            layout: Layout { drag, streaming, profile, msd: msd_at },
+            bx,
+            n_free: n_free as f64,
+            temperature: BlockAverager::new(),
+            drag: Default::default(),
+            streaming: Default::default(),
+            amplitude: BlockAverager::new(),
+            fit_weights,
+            profile_sum: vec![0.0; PROFILE_FIELDS * bins],
+            profile_samples: 0,
+            msd,
+            rdf: spec.rdf.map(|(r, b, _)| rdf::Rdf::new(r, b)),
+            samples: 0,
+            last_temperature: f64::NAN,
+            last_momentum: [0.0; 3],
+            last_drag: vec![[0.0; 3]; spec.n_bodies],
+            last_streaming: [0.0; 3],
+            spec,
+        }
+    }
+
+    pub fn is_sample_step(&self, step: u64) -> bool {
+        step >= self.spec.first && step % self.spec.every == 0
+    }
+
+    pub fn msd_stride(&self) -> usize {
+        self.msd.as_ref().map(|m| m.stride()).unwrap_or(0)
+    }
+
+    /// Fills the buffer with this rank's partial sums.
+    pub fn fill_local(&mut self, p: &Particles, mass: &[f64], frozen: &[bool]) {
+        let l = &self.layout;
+        let b = &mut self.buf;
+        b.iter_mut().for_each(|x| *x = 0.0);
+        let (axis, bins) = self.spec.profile.unwrap_or((0, 0));
+        let inv_bin = bins as f64 / self.bx.length[axis];
+        for i in 0..p.n_local {
+            let s = p.species[i] as usize;
+            if frozen[s] {
+                if self.spec.drag {
+                    let k = l.drag + 3 * p.body[i] as usize;
+                    for c in 0..3 {
+                        b[k + c] += p.f[i][c];
+                    }
+                }
+                continue;
+            }
+            let m = mass[s];
+            let v = p.v[i];
+            b[0] += m * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+            for c in 0..3 {
+                b[1 + c] += m * v[c];
+            }
+            if self.spec.streaming {
+                for c in 0..3 {
+                    b[l.streaming + c] += v[c];
+                }
+            }
+            if bins > 0 {
+                let bin = ((p.x[i][axis] * inv_bin) as usize).min(bins - 1);
+                let k = l.profile + PROFILE_FIELDS * bin;
+                b[k] += 1.0;
+                b[k + 1] += m;
+                for c in 0..3 {
+                    b[k + 2 + c] += m * v[c];
+                }
+            }
+        }
+        if let Some(msd) = &self.msd {
+            msd.local_sums(p, &self.bx, frozen, &mut b[l.msd..l.msd + msd.n_sums()]);
+        }
+    }
+
+    /// Takes the globally summed buffer and updates every accumulator.
+    pub fn absorb(&mut self, step: u64) {
+        let l = &self.layout;
+        let b = &self.buf;
+        self.samples += 1;
+        let n = self.n_free;
+        let mut ke2 = b[0];
+        let mut dof = if self.spec.momentum_conserved { 3.0 * n - 3.0 } else { 3.0 * n };
+        if let Some((_, bins)) = self.spec.profile {
+            // Peculiar kinetic energy: remove each bin's mean flow (sum m v^2 - |P_b|^2 / M_b).
+            let mut used = 0.0;
+            for bin in 0..bins {
+                let k = l.profile + PROFILE_FIELDS * bin;
+                if b[k + 1] > 0.0 {
+                    ke2 -= (b[k + 2].powi(2) + b[k + 3].powi(2) + b[k + 4].powi(2)) / b[k + 1];
+                    used += 1.0;
+                }
+            }
+            dof = 3.0 * (n - used);
+            for (s, x) in self.profile_sum.iter_mut().zip(&b[l.profile..l.profile + PROFILE_FIELDS * bins]) {
+                *s += x;
+            }
+            self.profile_samples += 1;
+            if self.spec.viscosity.is_some() {
+                let mut a = 0.0;
+                for bin in 0..bins {
+                    let k = l.profile + PROFILE_FIELDS * bin;
+                    if b[k + 1] > 0.0 {
+                        a += self.fit_weights[bin] * b[k + 2] / b[k + 1];
+                    }
+                }
+                self.amplitude.push(a);
+            }
+        }
+        let t = ke2 / dof.max(1.0);
+        self.last_temperature = t;
+        self.temperature.push(t);
+        self.last_momentum = [b[1], b[2], b[3]];
+        if self.spec.drag {
+            let mut total = [0.0; 3];
+            for body in 0..self.spec.n_bodies {
+                for c in 0..3 {
+                    let f = b[l.drag + 3 * body + c];
+                    self.last_drag[body][c] = f;
+                    total[c] += f;
+                }
+            }
+            for c in 0..3 {
+                self.drag[c].push(total[c]);
+            }
+        }
+        if self.spec.streaming {
+            for c in 0..3 {
+                self.last_streaming[c] = b[l.streaming + c] / n;
+                self.streaming[c].push(self.last_streaming[c]);
+            }
+        }
+        if let Some(msd) = &mut self.msd {
+            let k = msd.n_sums();
+            msd.record(step, &b[l.msd..l.msd + k], n);
+        }
+    }
+
+    /// Starts MSD origins due now (after `absorb`).
+    pub fn after_absorb(&mut self, step: u64, p: &mut Particles) {
+        if let Some(msd) = &mut self.msd {
+            msd.start_due(step, p, &self.bx);
+        }
+    }
+
+    /// Headline numbers: (result name, estimate).
+    pub fn headlines(&self) -> Vec<(&'static str, Estimate)> {
+        let mut out = vec![("temperature", self.temperature.estimate())];
+        if let Some((g, n, _)) = self.spec.viscosity {
+            let a = self.amplitude.estimate();
+            // mu = n g / (2 A); relative error of A carries over.
+            let mu = n * g / (2.0 * a.mean);
+            out.push(("viscosity", Estimate { mean: mu, stderr: (mu * a.stderr / a.mean).abs(), n_eff: a.n_eff }));
+        }
+        if let Some(m) = &self.msd {
+            out.push(("diffusion", m.d.estimate()));
+        }
+        if self.spec.drag {
+            out.push(("drag_x", self.drag[0].estimate()));
+            out.push(("drag_y", self.drag[1].estimate()));
+            out.push(("drag_z", self.drag[2].estimate()));
+        }
+        if self.spec.streaming {
+            out.push(("streaming_velocity", self.streaming[0].estimate()));
+        }
+        out
+    }
+
+    /// Time-averaged profile: (bin centres, density, vx, vy, vz).
+    pub fn profile(&self) -> Option<[Vec<f64>; 5]> {
+        let (axis, bins) = self.spec.profile?;
+        let s = self.profile_samples.max(1) as f64;
+        let w = self.bx.length[axis] / bins as f64;
+        let vol = self.bx.volume() / bins as f64;
+        let mut out: [Vec<f64>; 5] = Default::default();
+        for bin in 0..bins {
+            let k = PROFILE_FIELDS * bin;
+            let ps = &self.profile_sum;
+            out[0].push((bin as f64 + 0.5) * w);
+            out[1].push(ps[k] / s / vol);
+            for c in 0..3 {
+                out[2 + c].push(if ps[k + 1] > 0.0 { ps[k + 2 + c] / ps[k + 1] } else { 0.0 });
+            }
+        }
+        Some(out)
+    }
+
+    /// RMS residual of the Poiseuille fit on the time-averaged profile, relative to u_max.
+    pub fn poiseuille_residual(&self) -> Option<f64> {
+        self.spec.viscosity?;
+        let [z, _, u, _, _] = self.profile()?;
+        let lz = self.bx.length[2];
+        let a = self.amplitude.mean();
+        let (mut sum_c, mut nc, mut ss) = (0.0f64, 0.0f64, 0.0f64);
+        for (i, &w) in self.fit_weights.iter().enumerate() {
+            if w != 0.0 {
+                sum_c += u[i] - a * shape(z[i], lz);
+                nc += 1.0;
+            }
+        }
+        let c = sum_c / nc.max(1.0);
+        for (i, &w) in self.fit_weights.iter().enumerate() {
+            if w != 0.0 {
+                ss += (u[i] - a * shape(z[i], lz) - c).powi(2);
+            }
+        }
+        let umax = (a * (lz / 2.0).powi(2) / 4.0).abs();
+        Some((ss / nc.max(1.0)).sqrt() / umax)
+    }
+
+    /// Accumulator state for checkpoints (from rank 0; identical meaning on every rank).
+    pub fn to_state(&self) -> Vec<f64> {
+        let mut s = vec![self.samples as f64, self.profile_samples as f64];
+        let push = |s: &mut Vec<f64>, a: &BlockAverager| {
+            let st = a.to_state();
+            s.push(st.len() as f64);
+            s.extend(st);
+        };
+        push(&mut s, &self.temperature);
+        for a in self.drag.iter().chain(self.streaming.iter()) {
+            push(&mut s, a);
+        }
+        push(&mut s, &self.amplitude);
+        s.push(self.profile_sum.len() as f64);
+        s.extend_from_slice(&self.profile_sum);
+        if let Some(m) = &self.msd {
+            let st = m.to_state();
+            s.push(st.len() as f64);
+            s.extend(st);
+        }
+        if let Some(r) = &self.rdf {
+            let st = r.to_state();
+            s.push(st.len() as f64);
+            s.extend(st);
+        }
+        s
+    }
+
+    pub fn restore(&mut self, s: &[f64]) -> Result<(), String> {
+        let bad = || "observable state in the checkpoint does not match the scene".to_string();
+        let mut at = 2;
+        let take = |at: &mut usize| -> Result<Vec<f64>, String> {
+            let n = *s.get(*at).ok_or_else(bad)? as usize;
+            let v = s.get(*at + 1..*at + 1 + n).ok_or_else(bad)?.to_vec();
+            *at += 1 + n;
+            Ok(v)
+        };
+        self.samples = s.first().copied().ok_or_else(bad)? as u64;
+        self.profile_samples = s[1] as u64;
+        self.temperature = BlockAverager::from_state(&take(&mut at)?);
+        for k in 0..3 {
+            self.drag[k] = BlockAverager::from_state(&take(&mut at)?);
+        }
+        for k in 0..3 {
+            self.streaming[k] = BlockAverager::from_state(&take(&mut at)?);
+        }
+        self.amplitude = BlockAverager::from_state(&take(&mut at)?);
+        let prof = take(&mut at)?;
+        if prof.len() != self.profile_sum.len() {
+            return Err(bad());
+        }
+        self.profile_sum = prof;
+        if let Some(m) = &mut self.msd {
+            m.restore(&take(&mut at)?)?;
+        }
+        if let Some(r) = &mut self.rdf {
+            r.restore(&take(&mut at)?)?;
+        }
+        Ok(())
+    }
+}
+
+/// Reverse-Poiseuille shape along z (physics.md): z (h - z) below h = Lz/2, -(z - h)(Lz - z)
+/// above, so u(z) = A shape(z) with A = n g / (2 mu).
+pub fn shape(z: f64, lz: f64) -> f64 {
+    let h = lz / 2.0;
+    if z < h {
+        z * (h - z)
+    } else {
+        -(z - h) * (lz - z)
+    }
+}
+
+/// Least-squares weights w_b such that A = sum_b w_b u_b for the model u = A shape + c,
+/// fitted on bins farther than rc from the force switches at z = 0, Lz/2, Lz.
+pub fn poiseuille_weights(lz: f64, bins: usize, rc: f64) -> Vec<f64> {
+    let w = lz / bins as f64;
+    let h = lz / 2.0;
+    let z: Vec<f64> = (0..bins).map(|b| (b as f64 + 0.5) * w).collect();
+    let used: Vec<bool> = z.iter().map(|&z| z > rc && (z - h).abs() > rc && z < lz - rc).collect();
+    let mut m = Matrix2::zeros();
+    for (i, &zi) in z.iter().enumerate() {
+        if used[i] {
+            let s = shape(zi, lz);
+            m += Matrix2::new(s * s, s, s, 1.0);
+        }
+    }
+    let Some(inv) = m.try_inverse() else { return vec![0.0; bins] };
+    z.iter()
+        .enumerate()
+        .map(|(i, &zi)| if used[i] { (inv * Vector2::new(shape(zi, lz), 1.0))[0] } else { 0.0 })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn poiseuille_weights_recover_amplitude() {
+        let lz = 10.0;
+        let bins = 40;
+        let w = poiseuille_weights(lz, bins, 1.0);
+        let a_true = 0.0123;
+        let a: f64 = (0..bins)
+            .map(|b| {
+                let z = (b as f64 + 0.5) * lz / bins as f64;
+                w[b] * (a_true * shape(z, lz) + 0.3)
+            })
+            .sum();
+        assert!((a - a_true).abs() < 1e-12, "{a}");
+    }
+}

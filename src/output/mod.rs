@@ -1,0 +1,69 @@
+//! The run's HDF5 file (rank 0 only). Layout:
+//! - `/parameters/input_toml`, `/parameters/resolved_toml`; attributes with run facts;
+//! - `/h5md` header and `/particles/all/{position,velocity,image,id,species}/{step,time,value}`
+//!   (H5MD 1.1; rows sorted by particle id; the final state always);
+//! - `/observables/<name>/{step,time,value}` time series;
+//! - `/results/<name>`: scalar with attributes `stderr`, `n_eff`, `wall_seconds`;
+//! - `/history/<name>/{step,time,value}`, value = [wall_seconds, sim_time, mean, stderr];
+//! - `/profile/*`, `/rdf/*`, `/msd/*` when those observables are on.
+
+pub mod h5;
+
+use crate::stats::Estimate;
+use h5::H5File;
+use std::path::Path;
+
+pub struct RunOutput {
+    pub file: H5File,
+}
+
+/// Particle state of the whole system on rank 0, sorted by id.
+pub struct Snapshot {
+    pub id: Vec<i64>,
+    pub species: Vec<i64>,
+    pub x: Vec<f64>,
+    pub v: Vec<f64>,
+    pub image: Vec<i64>,
+}
+
+impl RunOutput {
+    pub fn create(path: &Path, input_toml: &str, resolved_toml: &str) -> Result<Self, String> {
+        let file = H5File::create(path)?;
+        h5::write_h5md_header(&file, "dpd-par", env!("CARGO_PKG_VERSION"))?;
+        file.write_string("/parameters/input_toml", input_toml)?;
+        file.write_string("/parameters/resolved_toml", resolved_toml)?;
+        file.flush()?;
+        Ok(RunOutput { file })
+    }
+
+    pub fn series(&self, name: &str, step: u64, time: f64, row: &[f64], shape: &[usize]) -> Result<(), String> {
+        self.file.append_row(&format!("/observables/{name}"), step as i64, time, row, shape)
+    }
+
+    pub fn snapshot(&self, step: u64, time: f64, s: &Snapshot) -> Result<(), String> {
+        let n = s.id.len();
+        let (st, t) = (step as i64, time);
+        self.file.append_row("/particles/all/position", st, t, &s.x, &[n, 3])?;
+        self.file.append_row("/particles/all/velocity", st, t, &s.v, &[n, 3])?;
+        self.file.append_row_i64("/particles/all/image", st, t, &s.image, &[n, 3])?;
+        self.file.append_row_i64("/particles/all/id", st, t, &s.id, &[n])?;
+        self.file.append_row_i64("/particles/all/species", st, t, &s.species, &[n])?;
+        Ok(())
+    }
+
+    pub fn result(&self, name: &str, e: &Estimate, wall: f64) -> Result<(), String> {
+        let path = format!("/results/{name}");
+        self.file.write_f64(&path, &[e.mean], &[])?;
+        self.file.set_attr_f64(&path, "stderr", e.stderr)?;
+        self.file.set_attr_f64(&path, "n_eff", e.n_eff)?;
+        self.file.set_attr_f64(&path, "wall_seconds", wall)
+    }
+
+    pub fn history(&self, name: &str, step: u64, time: f64, wall: f64, e: &Estimate) -> Result<(), String> {
+        self.file.append_row(&format!("/history/{name}"), step as i64, time, &[wall, time, e.mean, e.stderr], &[4])
+    }
+
+    pub fn flush(&self) -> Result<(), String> {
+        self.file.flush()
+    }
+}

@@ -1,0 +1,79 @@
+//! Modified velocity-Verlet of Groot and Warren (J. Chem. Phys. 107, 4423 (1997), Eq. 16):
+//! 1. r(t+dt) = r(t) + dt v(t) + dt^2/2 f(t)/m
+//! 2. v~ = v(t) + lambda dt f(t)/m
+//! 3. f(t+dt) = f(r(t+dt), v~)
+//! 4. v(t+dt) = v(t) + dt/2 (f(t) + f(t+dt))/m
+//! Step 4 is split into two half kicks (one in `first_half`, one in `second_half`); the
+//! rounding differs from the one-line form but is the same on every rank.
+
+use crate::particles::Particles;
+
+/// Advances owned particles; frozen species stay put with zero velocity.
+pub trait Integrator {
+    /// Steps 1, 2 and the first half kick.
+    fn first_half(&self, p: &mut Particles, inv_mass: &[f64], frozen: &[bool]);
+    /// The second half kick with the new forces.
+    fn second_half(&self, p: &mut Particles, inv_mass: &[f64], frozen: &[bool]);
+}
+
+pub struct ModifiedVerlet {
+    pub dt: f64,
+    pub lambda: f64,
+}
+
+impl Integrator for ModifiedVerlet {
+    fn first_half(&self, p: &mut Particles, inv_mass: &[f64], frozen: &[bool]) {
+        let (dt, ldt, hdt2) = (self.dt, self.lambda * self.dt, 0.5 * self.dt * self.dt);
+        let hdt = 0.5 * self.dt;
+        for i in 0..p.n_local {
+            let s = p.species[i] as usize;
+            if frozen[s] {
+                p.vt[i] = [0.0; 3];
+                continue;
+            }
+            let im = inv_mass[s];
+            let (x, v, f) = (&mut p.x[i], &mut p.v[i], &p.f[i]);
+            for k in 0..3 {
+                let a = f[k] * im;
+                x[k] += dt * v[k] + hdt2 * a;
+                p.vt[i][k] = v[k] + ldt * a;
+                v[k] += hdt * a;
+            }
+        }
+    }
+
+    fn second_half(&self, p: &mut Particles, inv_mass: &[f64], frozen: &[bool]) {
+        let hdt = 0.5 * self.dt;
+        for i in 0..p.n_local {
+            let s = p.species[i] as usize;
+            if frozen[s] {
+                continue;
+            }
+            let im = inv_mass[s];
+            let (v, f) = (&mut p.v[i], &p.f[i]);
+            for k in 0..3 {
+                v[k] += hdt * f[k] * im;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::particles::NO_BODY;
+
+    #[test]
+    fn constant_force_is_integrated_exactly() {
+        // Under a constant force velocity-Verlet is exact: x = x0 + v0 t + f t^2 / 2.
+        let mut p = Particles::with_capacity(1, 0);
+        p.push_local(0, 0, NO_BODY, [0.0; 3], [1.0, 0.0, 0.0], [0.0; 3], [0.5, 0.0, 0.0], [0; 3], &[]);
+        let vv = ModifiedVerlet { dt: 0.01, lambda: 0.65 };
+        for _ in 0..100 {
+            vv.first_half(&mut p, &[1.0], &[false]);
+            vv.second_half(&mut p, &[1.0], &[false]);
+        }
+        assert!((p.x[0][0] - (1.0 + 0.25)).abs() < 1e-12);
+        assert!((p.v[0][0] - 1.5).abs() < 1e-12);
+    }
+}

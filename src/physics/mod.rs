@@ -1,0 +1,8 @@
+//! Physics kernels: pair forces, the pair loop, external forces, the integrator and the
+//! initial state. Nothing here calls MPI or reads TOML.
+
+pub mod external;
+pub mod init;
+pub mod integrator;
+pub mod pair;
+pub mod pair_loop;

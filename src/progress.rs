@@ -1,0 +1,65 @@
+//! Progress on rank 0: a self-overwriting line on a terminal, plain lines otherwise.
+
+use std::io::{IsTerminal, Write};
+use std::time::Instant;
+
+pub struct Progress {
+    start: Instant,
+    last: Instant,
+    tty: bool,
+    interval: f64,
+    first_step: u64,
+    total: u64,
+    pub enabled: bool,
+}
+
+impl Progress {
+    pub fn new(first_step: u64, total: u64, enabled: bool) -> Self {
+        let tty = std::io::stderr().is_terminal();
+        Progress {
+            start: Instant::now(),
+            last: Instant::now(),
+            tty,
+            interval: if tty { 0.5 } else { 10.0 },
+            first_step,
+            total,
+            enabled,
+        }
+    }
+
+    pub fn elapsed(&self) -> f64 {
+        self.start.elapsed().as_secs_f64()
+    }
+
+    /// Prints when due (or `force`); `headline` is e.g. "T = 1.001 +- 0.002". True if printed.
+    pub fn tick(&mut self, step: u64, headline: &dyn Fn() -> String, force: bool) -> bool {
+        if !self.enabled {
+            return false;
+        }
+        if !force && self.last.elapsed().as_secs_f64() < self.interval {
+            return false;
+        }
+        self.last = Instant::now();
+        let el = self.elapsed();
+        let done = step.saturating_sub(self.first_step) as f64;
+        let rate = if el > 0.0 { done / el } else { 0.0 };
+        let left = self.total.saturating_sub(step) as f64;
+        let eta = if rate > 0.0 { left / rate } else { f64::NAN };
+        let line = format!(
+            "step {step}/{}  {rate:.0} steps/s  ETA {eta:.0} s  {}",
+            self.total,
+            headline()
+        );
+        let mut e = std::io::stderr();
+        if self.tty {
+            let _ = write!(e, "\r\x1b[2K{line}");
+            if force {
+                let _ = writeln!(e);
+            }
+        } else {
+            let _ = writeln!(e, "{line}");
+        }
+        let _ = e.flush();
+        true
+    }
+}

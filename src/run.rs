@@ -1,0 +1,647 @@
+//! The driver: scene -> engine -> loop -> results. After every step all ranks agree, in one
+//! small reduction, on whether to stop (instability, signal) so no rank is left waiting.
+
+use crate::checkpoint;
+use crate::comm::Transport;
+use crate::config::{self, Scene};
+use crate::domain::{Decomposition, SimBox};
+use crate::error::Failure;
+use crate::observe::{ObserveSpec, Observer};
+use crate::output::{RunOutput, Snapshot};
+use crate::particles::{Particles, NO_BODY};
+use crate::physics::external::BodyForces;
+use crate::physics::init::{initial_state, PlacedSpec};
+use crate::physics::pair_loop::FORCE_LIMIT;
+use crate::progress::Progress;
+use crate::sim::{Engine, Fault, SpeciesTable};
+use crate::stats::Estimate;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+/// Command-line options the driver needs (parsed in main.rs).
+#[derive(Clone, Debug, Default)]
+pub struct Options {
+    pub scene: String,
+    pub output: Option<String>,
+    pub steps: Option<u64>,
+    pub sets: Vec<String>,
+    pub check: bool,
+    pub restart: Option<String>,
+    pub quiet: bool,
+}
+
+/// What a finished run reports back (rank 0 has the numbers).
+#[derive(Debug, Default)]
+pub struct Summary {
+    pub headlines: Vec<(&'static str, Estimate)>,
+    pub wall_seconds: f64,
+    pub interrupted: bool,
+}
+
+/// Temperature above this many kBT stops the run as unstable.
+const RUNAWAY_TEMPERATURE: f64 = 100.0;
+
+/// Status words reduced (max) after every step.
+const ST_FAULT: usize = 0;
+const ST_SIGNAL: usize = 1;
+
+fn say(t: &dyn Transport, quiet: bool, msg: &str) {
+    if t.rank() == 0 && !quiet {
+        println!("{msg}");
+    }
+}
+
+/// Rank 0 decides something that can fail (file creation); everyone gets the same verdict.
+fn agree(t: &dyn Transport, local: Result<(), String>) -> Result<(), String> {
+    let mut bytes = match (&local, t.rank()) {
+        (Err(e), 0) => e.as_bytes().to_vec(),
+        _ => Vec::new(),
+    };
+    t.broadcast_bytes(&mut bytes);
+    if bytes.is_empty() {
+        Ok(())
+    } else {
+        Err(String::from_utf8_lossy(&bytes).into_owned())
+    }
+}
+
+pub fn load_scene(t: &dyn Transport, o: &Options) -> Result<(String, Scene), Failure> {
+    let mut sets = o.sets.clone();
+    if let Some(out) = &o.output {
+        sets.push(format!("output.file={}", toml::Value::String(out.clone())));
+    }
+    if let Some(n) = o.steps {
+        sets.push(format!("run.steps={n}"));
+    }
+    let (text, scene) = config::load(&o.scene, &sets)?;
+    let max = Decomposition::max_ranks(scene.box_length[0], scene.rc);
+    if t.size() > max {
+        return Err(Failure::Input(format!(
+            "{}: key 'box.length' = {:?}: too small for {} ranks; the largest usable rank count is {max} (each slab needs a column at least rc = {} wide)",
+            o.scene,
+            scene.box_length,
+            t.size(),
+            scene.rc
+        )));
+    }
+    Ok((text, scene))
+}
+
+pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result<Summary, Failure> {
+    let (input_text, scene) = load_scene(t, o)?;
+    let resolved = scene.to_toml();
+    if o.check {
+        say(t, false, &format!("# {}: valid for {} rank(s)\n{resolved}", o.scene, t.size()));
+        return Ok(Summary::default());
+    }
+    let restart = match &o.restart {
+        Some(path) => {
+            let l = checkpoint::read(Path::new(path)).map_err(Failure::Input)?;
+            Some(l)
+        }
+        None => None,
+    };
+
+    // ---- set-up ----------------------------------------------------------------------
+    let bx = SimBox::new(scene.box_length);
+    let dec = Decomposition::new(&bx, scene.rc, t.rank(), t.size());
+    let species = SpeciesTable {
+        mass: scene.species.iter().map(|s| s.mass).collect(),
+        inv_mass: scene.species.iter().map(|s| 1.0 / s.mass).collect(),
+        frozen: scene.species.iter().map(|s| s.frozen).collect(),
+    };
+    let a: Vec<f64> = scene.species.iter().map(|s| s.a).collect();
+    let th = &scene.thermostat;
+    let pair = Engine::make_pair(
+        &th.kind,
+        th.gamma,
+        th.k,
+        scene.kt,
+        scene.run.dt,
+        scene.rc,
+        scene.run.seed,
+        th.noise == config::Noise::Gaussian,
+    );
+    let body = BodyForces::new(
+        scene.species.iter().map(|s| s.body_force).collect(),
+        &species.frozen,
+        scene.reverse_poiseuille_g.map(|g| (g, scene.box_length[2] / 2.0)),
+    );
+    let n_fluid = scene.n_fluid();
+    let n_free = n_fluid + scene.particles.iter().filter(|p| !species.frozen[p.species]).count();
+    let spec = observe_spec(&scene, n_free, body.is_active());
+    let mut observer = Observer::new(spec, bx, n_free);
+    let stride = observer.msd_stride();
+    let mut p = Particles::with_capacity(n_free / t.size() * 2 + 64, stride);
+    let mut start_step = 0;
+    let mut wall_offset = 0.0;
+    match &restart {
+        None => {
+            let placed: Vec<PlacedSpec> = scene
+                .particles
+                .iter()
+                .map(|q| PlacedSpec {
+                    species: q.species as u16,
+                    body: q.body.map(|b| b as u16).unwrap_or(NO_BODY),
+                    x: q.position,
+                })
+                .collect();
+            let zero = vec![0.0; stride];
+            for q in initial_state(&placed, n_fluid, &bx, scene.kt, &species.mass, &species.frozen, scene.run.seed) {
+                if dec.owner(&q.x) == t.rank() {
+                    p.push_local(q.id, q.species, q.body, q.x, q.v, q.v, [0.0; 3], [0; 3], &zero);
+                }
+            }
+        }
+        Some(l) => {
+            if l.width != checkpoint::FIXED_WORDS + stride {
+                return Err(Failure::Input(format!(
+                    "{}: checkpoint rows have {} words, this scene needs {} (observe.msd must match the run that wrote it)",
+                    o.restart.as_deref().unwrap_or(""),
+                    l.width,
+                    checkpoint::FIXED_WORDS + stride
+                )));
+            }
+            if l.rows.len() / l.width != n_fluid + scene.particles.len() {
+                return Err(Failure::Input(format!(
+                    "{}: checkpoint holds {} particles, the scene {}",
+                    o.restart.as_deref().unwrap_or(""),
+                    l.rows.len() / l.width,
+                    n_fluid + scene.particles.len()
+                )));
+            }
+            for r in l.rows.chunks_exact(l.width) {
+                let x = [r[3], r[4], r[5]];
+                if dec.owner(&x) == t.rank() {
+                    let v = [r[6], r[7], r[8]];
+                    p.push_local(
+                        r[0] as u32,
+                        r[1] as u16,
+                        r[2] as u16,
+                        x,
+                        v,
+                        v,
+                        [r[9], r[10], r[11]],
+                        [r[12] as i32, r[13] as i32, r[14] as i32],
+                        &r[checkpoint::FIXED_WORDS..],
+                    );
+                }
+            }
+            observer.restore(&l.observer).map_err(Failure::Input)?;
+            start_step = l.step;
+            wall_offset = l.wall_seconds;
+        }
+    }
+    let total_steps = scene.run.steps;
+    let mut engine = Engine::new(bx, dec.clone(), scene.rc, p, species, &a, pair, body, scene.run.dt, scene.run.lambda);
+    engine.step = start_step;
+
+    // ---- output file: rank 0 creates it, every rank learns whether that worked --------
+    let out_path = PathBuf::from(&scene.output.file);
+    let created = if t.rank() == 0 { RunOutput::create(&out_path, &input_text, &resolved).map(Some) } else { Ok(None) };
+    let (out, verdict) = match created {
+        Ok(o) => (o, Ok(())),
+        Err(e) => (None, Err(e)),
+    };
+    agree(t, verdict).map_err(|e| Failure::Input(format!("key 'output.file' = {:?}: {e}", scene.output.file)))?;
+    let ckpt_path = PathBuf::from(&scene.output.checkpoint);
+
+    // ---- start-up report --------------------------------------------------------------
+    let mut counts = Vec::new();
+    t.gather_f64(&[engine.p.n_local as f64], &mut counts);
+    if t.rank() == 0 && !o.quiet {
+        print_startup(&scene, &engine, &observer, &counts, start_step);
+    }
+    if let Some(out) = &out {
+        let f = &out.file;
+        let w = |r: Result<(), String>| r.map_err(Failure::Io);
+        w(f.set_attr_i64("/parameters", "n_ranks", t.size() as i64))?;
+        w(f.set_attr_i64("/parameters", "n_particles", (n_fluid + scene.particles.len()) as i64))?;
+        w(f.set_attr_i64("/parameters", "start_step", start_step as i64))?;
+        w(f.set_attr_str("/parameters", "pair_force", &engine.describe_pair()))?;
+    }
+
+    if restart.is_none() {
+        engine.refresh_forces(t);
+    }
+    let stop = Arc::clone(&stop_flag);
+    let mut progress = Progress::new(start_step, total_steps, t.rank() == 0 && !o.quiet);
+    let mut rows = Vec::new();
+    let mut gathered = Vec::new();
+    let mut status = [0i64; 2];
+    let mut interrupted = false;
+    let dt = scene.run.dt;
+    let io = |r: Result<(), String>| r.map_err(Failure::Io);
+
+    // A fault found while setting up (before the first step) counts too.
+    check_status(t, &engine, &mut status, &stop)?;
+    if start_step == 0 {
+        sample_if_due(t, &mut engine, &mut observer, &out, 0)?;
+    }
+
+    // ---- the loop -------------------------------------------------------------------
+    while engine.step < total_steps {
+        engine.step(t);
+        let step = engine.step;
+        if let Err(f) = check_status(t, &engine, &mut status, &stop) {
+            finish_unstable(t, &mut engine, &out, &mut rows, &mut gathered, dt)?;
+            return Err(f);
+        }
+        if let Err(f) = sample_if_due(t, &mut engine, &mut observer, &out, step) {
+            finish_unstable(t, &mut engine, &out, &mut rows, &mut gathered, dt)?;
+            return Err(f);
+        }
+        let snap_due = scene.output.snapshot_every > 0 && step % scene.output.snapshot_every == 0 && step < total_steps;
+        if snap_due {
+            let s = gather_snapshot(t, &engine, &mut rows, &mut gathered);
+            if let (Some(out), Some(s)) = (&out, s) {
+                io(out.snapshot(step, step as f64 * dt, &s))?;
+            }
+        }
+        let interrupt = status[ST_SIGNAL] != 0;
+        let ckpt_due = scene.output.checkpoint_every > 0 && step % scene.output.checkpoint_every == 0;
+        if ckpt_due || interrupt {
+            write_checkpoint(t, &engine, &observer, &ckpt_path, wall_offset + progress.elapsed(), &resolved, &mut rows, &mut gathered)?;
+        }
+        if interrupt {
+            say(t, o.quiet, &format!("interrupted at step {step}: checkpoint written to {}", ckpt_path.display()));
+            interrupted = true;
+            break;
+        }
+        let printed = progress.tick(step, &|| headline_text(&observer), false);
+        if printed {
+            if let Some(out) = &out {
+                record_history(out, &observer, step, step as f64 * dt, wall_offset + progress.elapsed())?;
+                io(out.flush())?;
+            }
+        }
+    }
+
+    // ---- results ---------------------------------------------------------------------
+    let wall = wall_offset + progress.elapsed();
+    progress.tick(engine.step, &|| headline_text(&observer), true);
+    let s = gather_snapshot(t, &engine, &mut rows, &mut gathered);
+    let heads = observer.headlines();
+    if let Some(out) = &out {
+        let step = engine.step;
+        if let Some(s) = s {
+            io(out.snapshot(step, step as f64 * dt, &s))?;
+        }
+        for (name, e) in &heads {
+            io(out.result(name, e, wall))?;
+        }
+        record_history(out, &observer, step, step as f64 * dt, wall)?;
+        write_curves(out, &observer)?;
+        io(out.file.set_attr_i64("/parameters", "final_step", step as i64))?;
+        io(out.file.set_attr_str("/parameters", "status", if interrupted { "interrupted" } else { "completed" }))?;
+        io(out.flush())?;
+    }
+    if t.rank() == 0 && !o.quiet {
+        print_results(&scene, &observer, &heads, wall, n_free);
+    }
+    Ok(Summary { headlines: heads, wall_seconds: wall, interrupted })
+}
+
+fn observe_spec(scene: &Scene, n_free: usize, body_forces: bool) -> ObserveSpec {
+    let ob = &scene.observe;
+    let any_frozen = scene.species.iter().any(|s| s.frozen) && !scene.particles.is_empty();
+    ObserveSpec {
+        every: ob.every,
+        first: scene.run.equilibrate,
+        dt: scene.run.dt,
+        kt: scene.kt,
+        n_bodies: scene.bodies.len(),
+        momentum: ob.momentum,
+        drag: ob.drag,
+        streaming: ob.streaming_velocity,
+        profile: ob.profile.as_ref().map(|p| (p.axis, p.bins)),
+        viscosity: if ob.viscosity {
+            scene.reverse_poiseuille_g.map(|g| (g, n_free as f64 / scene.box_length.iter().product::<f64>(), scene.rc))
+        } else {
+            None
+        },
+        msd: ob.msd.as_ref().map(|m| (m.window, m.origins, m.fit_from)),
+        rdf: ob.rdf.as_ref().map(|r| (r.r_max, r.bins, r.every)),
+        momentum_conserved: !any_frozen && !body_forces,
+    }
+}
+
+/// The per-step agreement: fault (max of an encoded key) and signal.
+fn check_status(t: &dyn Transport, e: &Engine, status: &mut [i64; 2], stop: &AtomicBool) -> Result<(), Failure> {
+    let (code, id) = match e.fault {
+        None => (0i64, 0u32),
+        Some(Fault::Lost(l)) => (1, l.id),
+        Some(Fault::NonFinite { id, .. }) => (2, id),
+        Some(Fault::Overflow(o)) => (3, o.id_a.min(o.id_b)),
+    };
+    // Highest code wins, then the lowest id: the same report on any rank count.
+    status[ST_FAULT] = if code == 0 { 0 } else { (code << 32) | (u32::MAX - id) as i64 };
+    status[ST_SIGNAL] = stop.load(Ordering::Relaxed) as i64;
+    t.max_i64(status);
+    if status[ST_FAULT] == 0 {
+        return Ok(());
+    }
+    let code = status[ST_FAULT] >> 32;
+    let id = u32::MAX - (status[ST_FAULT] & 0xffff_ffff) as u32;
+    // The rank that saw it contributes the value; others add zero.
+    let mine = match e.fault {
+        Some(Fault::Overflow(o)) if code == 3 && o.id_a.min(o.id_b) == id => o.value,
+        Some(Fault::NonFinite { id: i, value, .. }) if code == 2 && i == id => value,
+        Some(Fault::Lost(l)) if code == 1 && l.id == id => l.x[0],
+        _ => 0.0,
+    };
+    let mut v = [mine, 0.0];
+    if !mine.is_finite() {
+        v = [0.0, 1.0];
+    }
+    t.sum_f64(&mut v);
+    let value = if v[1] > 0.0 { f64::NAN } else { v[0] };
+    let step = e.step;
+    let msg = match code {
+        3 => format!(
+            "step {step}: particle {id}: pair force = {value:e} is beyond the fixed-point range (|F| < {FORCE_LIMIT:e} per pair); hint: reduce run.dt or the conservative a, or check for overlapping placed particles"
+        ),
+        2 => format!("step {step}: particle {id}: velocity = {value} is not finite; hint: reduce run.dt (and check a, gamma, body forces)"),
+        _ => format!(
+            "step {step}: particle {id}: moved past a whole neighbouring slab in one step (x = {value}); hint: reduce run.dt or use fewer ranks"
+        ),
+    };
+    Err(Failure::Unstable(msg))
+}
+
+fn sample_if_due(t: &dyn Transport, e: &mut Engine, ob: &mut Observer, out: &Option<RunOutput>, step: u64) -> Result<(), Failure> {
+    if let Some((_, _, every)) = ob.spec.rdf {
+        if step >= ob.spec.first && step % every == 0 {
+            let mut local = Vec::with_capacity(3 * e.p.n_local);
+            for i in 0..e.p.n_local {
+                if !e.species.frozen[e.p.species[i] as usize] {
+                    local.extend_from_slice(&e.p.x[i]);
+                }
+            }
+            let mut all = Vec::new();
+            t.gather_f64(&local, &mut all);
+            if t.rank() == 0 {
+                if let Some(r) = &mut ob.rdf {
+                    r.sample(&all, &e.bx);
+                }
+            }
+        }
+    }
+    if !ob.is_sample_step(step) {
+        return Ok(());
+    }
+    ob.fill_local(&e.p, &e.species.mass, &e.species.frozen);
+    t.sum_f64(&mut ob.buf);
+    ob.absorb(step);
+    ob.after_absorb(step, &mut e.p);
+    let temp = ob.last_temperature;
+    if !temp.is_finite() || temp > RUNAWAY_TEMPERATURE * ob.spec.kt {
+        return Err(Failure::Unstable(format!(
+            "step {step}: particle (all): temperature = {temp} kBT exceeds {RUNAWAY_TEMPERATURE} kT; hint: reduce run.dt or the forcing"
+        )));
+    }
+    if let Some(out) = out {
+        let time = step as f64 * ob.spec.dt;
+        let io = |r: Result<(), String>| r.map_err(Failure::Io);
+        io(out.series("temperature", step, time, &[temp], &[]))?;
+        if ob.spec.momentum {
+            io(out.series("momentum", step, time, &ob.last_momentum, &[3]))?;
+        }
+        if ob.spec.drag {
+            let flat: Vec<f64> = ob.last_drag.iter().flatten().copied().collect();
+            io(out.series("drag", step, time, &flat, &[ob.last_drag.len(), 3]))?;
+        }
+        if ob.spec.streaming {
+            io(out.series("streaming_velocity", step, time, &ob.last_streaming, &[3]))?;
+        }
+    }
+    Ok(())
+}
+
+/// After an instability: the last state goes into the file, which stays readable.
+fn finish_unstable(
+    t: &dyn Transport,
+    e: &mut Engine,
+    out: &Option<RunOutput>,
+    rows: &mut Vec<f64>,
+    gathered: &mut Vec<f64>,
+    dt: f64,
+) -> Result<(), Failure> {
+    let s = gather_snapshot(t, e, rows, gathered);
+    if let Some(out) = out {
+        if let Some(s) = s {
+            let _ = out.snapshot(e.step, e.step as f64 * dt, &s);
+        }
+        let _ = out.file.set_attr_str("/parameters", "status", "unstable");
+        let _ = out.file.set_attr_i64("/parameters", "final_step", e.step as i64);
+        out.flush().map_err(Failure::Io)?;
+    }
+    Ok(())
+}
+
+const SNAP_WORDS: usize = 11;
+
+/// Whole-system particle state on rank 0, sorted by id (None elsewhere).
+fn gather_snapshot(t: &dyn Transport, e: &Engine, rows: &mut Vec<f64>, gathered: &mut Vec<f64>) -> Option<Snapshot> {
+    rows.clear();
+    let p = &e.p;
+    for i in 0..p.n_local {
+        rows.push(p.id[i] as f64);
+        rows.push(p.species[i] as f64);
+        rows.extend_from_slice(&p.x[i]);
+        rows.extend_from_slice(&p.v[i]);
+        rows.extend(p.image[i].iter().map(|&k| k as f64));
+    }
+    t.gather_f64(rows, gathered);
+    if t.rank() != 0 {
+        return None;
+    }
+    let sorted = checkpoint::sort_rows(gathered, SNAP_WORDS);
+    let n = sorted.len() / SNAP_WORDS;
+    let mut s = Snapshot {
+        id: Vec::with_capacity(n),
+        species: Vec::with_capacity(n),
+        x: Vec::with_capacity(3 * n),
+        v: Vec::with_capacity(3 * n),
+        image: Vec::with_capacity(3 * n),
+    };
+    for r in sorted.chunks_exact(SNAP_WORDS) {
+        s.id.push(r[0] as i64);
+        s.species.push(r[1] as i64);
+        s.x.extend_from_slice(&r[2..5]);
+        s.v.extend_from_slice(&r[5..8]);
+        s.image.extend(r[8..11].iter().map(|&k| k as i64));
+    }
+    Some(s)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn write_checkpoint(
+    t: &dyn Transport,
+    e: &Engine,
+    ob: &Observer,
+    path: &Path,
+    wall: f64,
+    resolved: &str,
+    rows: &mut Vec<f64>,
+    gathered: &mut Vec<f64>,
+) -> Result<(), Failure> {
+    checkpoint::pack_local(&e.p, rows);
+    t.gather_f64(rows, gathered);
+    let width = checkpoint::FIXED_WORDS + e.p.extra_stride;
+    let r = if t.rank() == 0 {
+        let sorted = checkpoint::sort_rows(gathered, width);
+        checkpoint::write(path, e.step, wall, t.size(), &sorted, width, &ob.to_state(), resolved)
+    } else {
+        Ok(())
+    };
+    agree(t, r).map_err(|m| Failure::Io(format!("checkpoint at step {}: {m}", e.step)))
+}
+
+fn headline_text(ob: &Observer) -> String {
+    ob.headlines()
+        .iter()
+        .filter(|(n, _)| matches!(*n, "temperature" | "viscosity" | "diffusion" | "drag_x" | "streaming_velocity"))
+        .map(|(n, e)| format!("{n} = {}", fmt_est(e)))
+        .collect::<Vec<_>>()
+        .join("  ")
+}
+
+pub fn fmt_est(e: &Estimate) -> String {
+    if !e.stderr.is_finite() {
+        return format!("{:.5} +- ?", e.mean);
+    }
+    format!("{:.5} +- {:.5}", e.mean, e.stderr)
+}
+
+fn record_history(out: &RunOutput, ob: &Observer, step: u64, time: f64, wall: f64) -> Result<(), Failure> {
+    for (name, e) in ob.headlines() {
+        if e.mean.is_finite() {
+            out.history(name, step, time, wall, &e).map_err(Failure::Io)?;
+        }
+    }
+    Ok(())
+}
+
+fn write_curves(out: &RunOutput, ob: &Observer) -> Result<(), Failure> {
+    let f = &out.file;
+    let io = |r: Result<(), String>| r.map_err(Failure::Io);
+    if let Some([z, rho, vx, vy, vz]) = ob.profile() {
+        let n = z.len();
+        io(f.write_f64("/profile/position", &z, &[n]))?;
+        io(f.write_f64("/profile/density", &rho, &[n]))?;
+        let v: Vec<f64> = (0..n).flat_map(|i| [vx[i], vy[i], vz[i]]).collect();
+        io(f.write_f64("/profile/velocity", &v, &[n, 3]))?;
+        io(f.set_attr_i64("/profile", "axis", ob.spec.profile.unwrap().0 as i64))?;
+        io(f.set_attr_i64("/profile", "samples", ob.profile_samples as i64))?;
+        if let Some(res) = ob.poiseuille_residual() {
+            io(f.set_attr_f64("/profile", "poiseuille_amplitude", ob.amplitude.mean()))?;
+            io(f.set_attr_f64("/profile", "poiseuille_rms_residual_over_umax", res))?;
+        }
+    }
+    if let Some(r) = &ob.rdf {
+        let (rr, g) = r.result();
+        io(f.write_f64("/rdf/r", &rr, &[rr.len()]))?;
+        io(f.write_f64("/rdf/g", &g, &[g.len()]))?;
+        io(f.set_attr_i64("/rdf", "samples", r.samples as i64))?;
+    }
+    if let Some(m) = &ob.msd {
+        let (tt, msd) = m.curve();
+        io(f.write_f64("/msd/time", &tt, &[tt.len()]))?;
+        io(f.write_f64("/msd/msd", &msd, &[msd.len()]))?;
+        let (a, b) = m.fit_window();
+        io(f.set_attr_f64("/msd", "fit_from", a))?;
+        io(f.set_attr_f64("/msd", "fit_to", b))?;
+        io(f.set_attr_i64("/msd", "windows", m.n_curves as i64))?;
+    }
+    Ok(())
+}
+
+fn print_startup(scene: &Scene, e: &Engine, ob: &Observer, counts: &[f64], start_step: u64) {
+    let d = &e.dec;
+    println!("dpd-par {}", env!("CARGO_PKG_VERSION"));
+    println!(
+        "  box {:?}, rc {}, {} free + {} placed particles, dt {}, lambda {}, steps {} (from {start_step}), seed {}",
+        scene.box_length,
+        scene.rc,
+        scene.n_fluid(),
+        scene.particles.len(),
+        scene.run.dt,
+        scene.run.lambda,
+        scene.run.steps,
+        scene.run.seed
+    );
+    let mut terms = vec![format!("pair: {}", e.describe_pair())];
+    if e.body_forces_active() {
+        terms.push("body forces".into());
+    }
+    if let Some(g) = scene.reverse_poiseuille_g {
+        terms.push(format!("reverse-Poiseuille g = {g}"));
+    }
+    if scene.species.iter().any(|s| s.frozen) && !scene.particles.is_empty() {
+        terms.push(format!("{} frozen bodies", scene.bodies.len()));
+    }
+    println!("  on: {}", terms.join(", "));
+    let s = &ob.spec;
+    let mut obs = vec![format!("temperature (every {} steps from step {})", s.every, s.first)];
+    if s.momentum {
+        obs.push("momentum".into());
+    }
+    if s.drag {
+        obs.push("drag".into());
+    }
+    if s.streaming {
+        obs.push("streaming velocity".into());
+    }
+    if let Some((axis, bins)) = s.profile {
+        obs.push(format!("profile along {} ({bins} bins)", ["x", "y", "z"][axis]));
+    }
+    if s.viscosity.is_some() {
+        obs.push("viscosity fit".into());
+    }
+    if let Some(m) = &ob.msd {
+        let (a, b) = m.fit_window();
+        obs.push(format!("MSD (fit t in [{a}, {b}])"));
+    }
+    if s.rdf.is_some() {
+        obs.push("g(r)".into());
+    }
+    println!("  observing: {}", obs.join(", "));
+    let cols: Vec<String> = (0..d.nranks).map(|r| d.columns_of(r).to_string()).collect();
+    let parts: Vec<String> = counts.iter().map(|c| format!("{c}")).collect();
+    println!(
+        "  decomposition: {} rank(s), slabs along x of {} columns ({} per rank), cells {}x{} in y,z",
+        d.nranks,
+        d.ncx_global,
+        cols.join("/"),
+        d.ncy,
+        d.ncz
+    );
+    println!("  particles per rank: {}", parts.join(" "));
+}
+
+fn print_results(scene: &Scene, ob: &Observer, heads: &[(&'static str, Estimate)], wall: f64, n_free: usize) {
+    println!("results (mean +- standard error, n_eff; wall {wall:.1} s):");
+    for (name, e) in heads {
+        println!("  {name:<20} {}  (n_eff {:.0})", fmt_est(e), e.n_eff);
+    }
+    if ob.spec.drag {
+        let f_body: f64 = scene.species[0].body_force[0] * scene.n_fluid() as f64
+            + scene
+                .particles
+                .iter()
+                .filter(|p| !scene.species[p.species].frozen)
+                .map(|p| scene.species[p.species].body_force[0])
+                .sum::<f64>();
+        let d = ob.drag[0].estimate();
+        println!(
+            "  balance: drag_x + N_free f_x = {:.5} +- {:.5} (N_free f_x = {f_body:.5}, {n_free} free particles)",
+            d.mean + f_body,
+            d.stderr
+        );
+    }
+    if let Some(res) = ob.poiseuille_residual() {
+        println!("  Poiseuille fit: A = {:.6}, rms residual / u_max = {res:.4}", ob.amplitude.mean());
+    }
+}

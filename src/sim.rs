@@ -1,0 +1,272 @@
+//! The engine: particles of one rank, its halo, and the step.
+//!
+//! # Step order (the one place it is written down)
+//! Each call of [`Engine::step`] advances t -> t + dt:
+//! 1. **integrate, first half**: x += dt v + dt^2/2 f/m; v~ = v + lambda dt f/m; v += dt/2 f/m;
+//! 2. **wrap** positions into the box, counting images;
+//! 3. **exchange**: particles whose column belongs to a neighbour migrate;
+//! 4. **sort** owned particles by cell (contiguous cells, contiguous halo columns);
+//! 5. **borders**: first/last owned column -> neighbours' ghosts (id, species, x);
+//! 6. **forward** v~ to the ghosts, only when the pair force needs velocities;
+//! 7. **forces**: pair loop (owner-computes, fixed point) + body forces;
+//! 8. **integrate, second half**: v += dt/2 f/m.
+//!
+//! No reverse communication exists: a pair with a ghost is computed on both ranks.
+//! Observables, status checks and output are the driver's business (`run.rs`), after step 8.
+
+use crate::comm::halo::{Halo, LostParticle};
+use crate::comm::Transport;
+use crate::domain::{Decomposition, SimBox};
+use crate::particles::{Particles, SortScratch};
+use crate::physics::external::BodyForces;
+use crate::physics::integrator::{Integrator, ModifiedVerlet};
+use crate::physics::pair::{Conservative, Dpd, Linear, PairForce, Power, QuarterPower};
+use crate::physics::pair_loop::{accumulate, CellList, Overflow, PairTables, FORCE_SCALE};
+use crate::rng::PairRng;
+
+/// The pair force of a scene, chosen once so the loop is monomorphic.
+pub enum PairKind {
+    Conservative(Conservative),
+    DpdLinear(Dpd<Linear>),
+    DpdQuarter(Dpd<QuarterPower>),
+    DpdPower(Dpd<Power>),
+}
+
+impl PairKind {
+    pub fn needs_velocity(&self) -> bool {
+        match self {
+            PairKind::Conservative(_) => Conservative::NEEDS_VELOCITY,
+            _ => Dpd::<Linear>::NEEDS_VELOCITY,
+        }
+    }
+
+    fn set_step(&mut self, step: u64) {
+        match self {
+            PairKind::Conservative(_) => {}
+            PairKind::DpdLinear(d) => d.step = step,
+            PairKind::DpdQuarter(d) => d.step = step,
+            PairKind::DpdPower(d) => d.step = step,
+        }
+    }
+
+    pub fn describe(&self) -> String {
+        match self {
+            PairKind::Conservative(_) => "conservative only (no thermostat)".into(),
+            PairKind::DpdLinear(_) => "DPD, k = 1 (linear envelope)".into(),
+            PairKind::DpdQuarter(_) => "DPD, k = 0.25 (two square roots)".into(),
+            PairKind::DpdPower(p) => format!("DPD, k = {} (powf)", p.envelope.0),
+        }
+    }
+}
+
+/// Per-species constants.
+pub struct SpeciesTable {
+    pub mass: Vec<f64>,
+    pub inv_mass: Vec<f64>,
+    pub frozen: Vec<bool>,
+}
+
+/// Something went wrong on this rank during a step.
+#[derive(Clone, Copy, Debug)]
+pub enum Fault {
+    Overflow(Overflow),
+    Lost(LostParticle),
+    NonFinite { id: u32, what: &'static str, value: f64 },
+}
+
+pub struct Engine {
+    pub bx: SimBox,
+    pub dec: Decomposition,
+    pub rc: f64,
+    pub p: Particles,
+    pub species: SpeciesTable,
+    pub step: u64,
+    pub dt: f64,
+    pair: PairKind,
+    tables: PairTables,
+    body: BodyForces,
+    integrator: ModifiedVerlet,
+    halo: Halo,
+    cells: CellList,
+    scratch: SortScratch,
+    acc: Vec<[i64; 3]>,
+    pub fault: Option<Fault>,
+}
+
+#[allow(clippy::too_many_arguments)]
+impl Engine {
+    pub fn new(
+        bx: SimBox,
+        dec: Decomposition,
+        rc: f64,
+        p: Particles,
+        species: SpeciesTable,
+        a: &[f64],
+        pair: PairKind,
+        body: BodyForces,
+        dt: f64,
+        lambda: f64,
+    ) -> Self {
+        let tables = PairTables::new(a, &species.frozen);
+        Engine {
+            bx,
+            dec,
+            rc,
+            p,
+            species,
+            step: 0,
+            dt,
+            pair,
+            tables,
+            body,
+            integrator: ModifiedVerlet { dt, lambda },
+            halo: Halo::default(),
+            cells: CellList::default(),
+            scratch: SortScratch::default(),
+            acc: Vec::new(),
+            fault: None,
+        }
+    }
+
+    /// Builds the pair force for a thermostat choice.
+    pub fn make_pair(kind: &str, gamma: f64, k: f64, kt: f64, dt: f64, rc: f64, seed: u64, gaussian: bool) -> PairKind {
+        let inv_rc = 1.0 / rc;
+        if kind == "none" {
+            return PairKind::Conservative(Conservative { inv_rc });
+        }
+        // sigma^2 = 2 gamma kBT (Eq. 3b); the noise is a Wiener increment, hence 1/sqrt(dt).
+        let sigma_dt = (2.0 * gamma * kt).sqrt() / dt.sqrt();
+        let rng = PairRng::new(seed);
+        if k == 1.0 {
+            PairKind::DpdLinear(Dpd { inv_rc, gamma, sigma_dt, envelope: Linear, rng, step: 0, gaussian })
+        } else if k == 0.25 {
+            PairKind::DpdQuarter(Dpd { inv_rc, gamma, sigma_dt, envelope: QuarterPower, rng, step: 0, gaussian })
+        } else {
+            PairKind::DpdPower(Dpd { inv_rc, gamma, sigma_dt, envelope: Power(k), rng, step: 0, gaussian })
+        }
+    }
+
+    pub fn describe_pair(&self) -> String {
+        self.pair.describe()
+    }
+
+    pub fn body_forces_active(&self) -> bool {
+        self.body.is_active()
+    }
+
+    /// Steps 3-7: migrate, sort, halo, forces. Also used once before the first step.
+    pub fn refresh_forces(&mut self, t: &dyn Transport) {
+        self.p.clear_ghosts();
+        if let Some(lost) = self.halo.exchange(t, &mut self.p, &self.dec) {
+            self.fault.get_or_insert(Fault::Lost(lost));
+        }
+        self.sort_owned();
+        let (first, last) = (self.cells_column(1), self.cells_column(self.dec.ncx));
+        self.halo.borders(t, &mut self.p, first, last);
+        if self.pair.needs_velocity() {
+            self.halo.forward(t, &mut self.p.vt);
+        }
+        self.cells.build(
+            &self.dec,
+            &self.p,
+            &self.scratch.cell_of,
+            self.halo.ghosts_left,
+            self.halo.ghosts_right,
+        );
+        self.compute_forces();
+    }
+
+    /// One full step t -> t + dt (see the module doc for the order).
+    pub fn step(&mut self, t: &dyn Transport) {
+        self.integrator.first_half(&mut self.p, &self.species.inv_mass, &self.species.frozen);
+        for i in 0..self.p.n_local {
+            self.bx.wrap(&mut self.p.x[i], &mut self.p.image[i]);
+        }
+        self.step += 1;
+        self.refresh_forces(t);
+        self.integrator.second_half(&mut self.p, &self.species.inv_mass, &self.species.frozen);
+        self.check_finite();
+    }
+
+    fn sort_owned(&mut self) {
+        let n = self.p.n_local;
+        self.scratch.cell_of.clear();
+        for i in 0..n {
+            let x = &self.p.x[i];
+            let c = self.dec.cell_index(self.dec.local_column(x[0]), x);
+            self.scratch.cell_of.push(c as u32);
+        }
+        self.p.sort_by_key(self.dec.n_ext_cells(), &mut self.scratch);
+        // cell_of now must follow the new order: it is the sorted key sequence.
+        let count = &self.scratch.count;
+        let cell_of = &mut self.scratch.cell_of;
+        for c in 0..self.dec.n_ext_cells() {
+            for slot in count[c]..count[c + 1] {
+                cell_of[slot as usize] = c as u32;
+            }
+        }
+    }
+
+    /// Owned index range of extended column `cx` (owned particles are sorted by cell).
+    fn cells_column(&self, cx: usize) -> (usize, usize) {
+        let per = self.dec.ncy * self.dec.ncz;
+        let count = &self.scratch.count;
+        (count[cx * per] as usize, count[(cx + 1) * per] as usize)
+    }
+
+    fn compute_forces(&mut self) {
+        let n = self.p.n_local;
+        self.acc.clear();
+        self.acc.resize(n, [0; 3]);
+        self.pair.set_step(self.step);
+        let (cells, bx, rc, tables, p, acc) = (&self.cells, &self.bx, self.rc, &self.tables, &self.p, &mut self.acc[..]);
+        let overflow = match &self.pair {
+            PairKind::Conservative(f) => accumulate(f, cells, bx, rc, tables, p, acc),
+            PairKind::DpdLinear(f) => accumulate(f, cells, bx, rc, tables, p, acc),
+            PairKind::DpdQuarter(f) => accumulate(f, cells, bx, rc, tables, p, acc),
+            PairKind::DpdPower(f) => accumulate(f, cells, bx, rc, tables, p, acc),
+        };
+        if let Some(o) = overflow {
+            self.fault.get_or_insert(Fault::Overflow(o));
+        }
+        let inv = 1.0 / FORCE_SCALE;
+        let active = self.body.is_active();
+        for i in 0..n {
+            let q = self.acc[i];
+            let mut f = [q[0] as f64 * inv, q[1] as f64 * inv, q[2] as f64 * inv];
+            if active {
+                let s = self.p.species[i] as usize;
+                let b = self.body.at(s, &self.p.x[i], self.species.frozen[s]);
+                for k in 0..3 {
+                    f[k] += b[k];
+                }
+            }
+            self.p.f[i] = f;
+        }
+    }
+
+    fn check_finite(&mut self) {
+        if self.fault.is_some() {
+            return;
+        }
+        for i in 0..self.p.n_local {
+            let v = self.p.v[i];
+            let s = v[0] + v[1] + v[2];
+            if !s.is_finite() {
+                self.fault = Some(Fault::NonFinite { id: self.p.id[i], what: "velocity", value: s });
+                return;
+            }
+        }
+    }
+
+    /// Total fixed-point force over owned particles (exactly zero for pair forces alone).
+    pub fn fixed_point_force_sum(&self) -> [i64; 3] {
+        let mut s = [0i64; 3];
+        for q in &self.acc {
+            for k in 0..3 {
+                s[k] = s[k].wrapping_add(q[k]);
+            }
+        }
+        s
+    }
+}
