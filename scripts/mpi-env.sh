@@ -6,3 +6,4 @@ export OMPI_MCA_rmaps_base_oversubscribe=1
 # Avoid the "no network interface" noise and slow start-up on machines without a network.
 export OMPI_MCA_btl="self,vader"
 export HDF5_USE_FILE_LOCKING=FALSE
+export OMPI_MCA_mpi_yield_when_idle=1

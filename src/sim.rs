@@ -21,7 +21,7 @@ use crate::particles::{Particles, SortScratch};
 use crate::physics::external::BodyForces;
 use crate::physics::integrator::{Integrator, ModifiedVerlet};
 use crate::physics::pair::{Conservative, Dpd, Linear, PairForce, Power, QuarterPower};
-use crate::physics::pair_loop::{accumulate, CellList, Overflow, PairTables, FORCE_SCALE};
+use crate::physics::pair_loop::{accumulate, CellList, Overflow, PairScratch, PairTables, FORCE_SCALE};
 use crate::rng::PairRng;
 
 /// The pair force of a scene, chosen once so the loop is monomorphic.
@@ -90,6 +90,7 @@ pub struct Engine {
     cells: CellList,
     scratch: SortScratch,
     acc: Vec<[i64; 3]>,
+    pair_scratch: PairScratch,
     pub fault: Option<Fault>,
 }
 
@@ -124,6 +125,7 @@ impl Engine {
             cells: CellList::default(),
             scratch: SortScratch::default(),
             acc: Vec::new(),
+            pair_scratch: PairScratch::default(),
             fault: None,
         }
     }
@@ -188,6 +190,7 @@ impl Engine {
         self.check_finite();
     }
 
+    #[inline(never)]
     fn sort_owned(&mut self) {
         let n = self.p.n_local;
         self.scratch.cell_of.clear();
@@ -214,17 +217,19 @@ impl Engine {
         (count[cx * per] as usize, count[(cx + 1) * per] as usize)
     }
 
+    #[inline(never)]
     fn compute_forces(&mut self) {
         let n = self.p.n_local;
         self.acc.clear();
         self.acc.resize(n, [0; 3]);
         self.pair.set_step(self.step);
         let (cells, bx, rc, tables, p, acc) = (&self.cells, &self.bx, self.rc, &self.tables, &self.p, &mut self.acc[..]);
+        let sc = &mut self.pair_scratch;
         let overflow = match &self.pair {
-            PairKind::Conservative(f) => accumulate(f, cells, bx, rc, tables, p, acc),
-            PairKind::DpdLinear(f) => accumulate(f, cells, bx, rc, tables, p, acc),
-            PairKind::DpdQuarter(f) => accumulate(f, cells, bx, rc, tables, p, acc),
-            PairKind::DpdPower(f) => accumulate(f, cells, bx, rc, tables, p, acc),
+            PairKind::Conservative(f) => accumulate(f, cells, bx, rc, tables, p, acc, sc),
+            PairKind::DpdLinear(f) => accumulate(f, cells, bx, rc, tables, p, acc, sc),
+            PairKind::DpdQuarter(f) => accumulate(f, cells, bx, rc, tables, p, acc, sc),
+            PairKind::DpdPower(f) => accumulate(f, cells, bx, rc, tables, p, acc, sc),
         };
         if let Some(o) = overflow {
             self.fault.get_or_insert(Fault::Overflow(o));

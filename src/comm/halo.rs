@@ -39,6 +39,7 @@ pub struct Halo {
 impl Halo {
     /// Migration. Returns the first particle that could not be placed (it stays here; the
     /// caller turns it into an instability error after the collective calls completed).
+    #[inline(never)]
     pub fn exchange(&mut self, t: &dyn Transport, p: &mut Particles, dec: &Decomposition) -> Option<LostParticle> {
         self.send_left.clear();
         self.send_right.clear();
@@ -92,6 +93,7 @@ impl Halo {
 
     /// Ghost creation. `first_col` and `last_col` are the owned index ranges of the first and
     /// last owned column (owned particles must be cell-sorted and ghosts cleared).
+    #[inline(never)]
     pub fn borders(&mut self, t: &dyn Transport, p: &mut Particles, first_col: (usize, usize), last_col: (usize, usize)) {
         debug_assert_eq!(p.n_local, p.x.len());
         self.sent_left = first_col;

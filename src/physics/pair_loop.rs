@@ -41,12 +41,16 @@ pub struct CellList {
     ncx_ext: usize,
     ncy: usize,
     ncz: usize,
+    /// The left (right) ghosts came across the periodic boundary in x (wrapped coordinates).
+    pub ghost_left_wraps: bool,
+    pub ghost_right_wraps: bool,
 }
 
 impl CellList {
     /// `owned_cells[i]` is the cell of owned particle i (owned particles sorted by it); ghost
     /// runs (already in cell order, as their owner sorted them) are binned into columns 0 and
     /// ncx + 1.
+    #[inline(never)]
     pub fn build(
         &mut self,
         dec: &Decomposition,
@@ -59,6 +63,8 @@ impl CellList {
         self.ncx_ext = dec.ncx + 2;
         self.ncy = dec.ncy;
         self.ncz = dec.ncz;
+        self.ghost_left_wraps = dec.rank == 0;
+        self.ghost_right_wraps = dec.rank + 1 == dec.nranks;
         self.begin.clear();
         self.begin.resize(n, 0);
         self.end.clear();
@@ -137,8 +143,20 @@ pub struct Overflow {
     pub value: f64,
 }
 
+/// Reusable candidate buffer for the pair loop.
+#[derive(Default)]
+pub struct PairScratch {
+    cand: Vec<u32>,
+}
+
 /// Adds every pair force within `rc` on owned particles into `acc` (fixed point, length
 /// `n_local`). Returns the first out-of-range pair, if any (that pair is not added).
+///
+/// Two phases per particle: a branch-free pass over the stencil collects the partners
+/// within rc (the cut-off test is unpredictable, so it must not be a branch), then the
+/// force pass runs over that short list.
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
 pub fn accumulate<F: PairForce>(
     force: &F,
     cells: &CellList,
@@ -147,17 +165,25 @@ pub fn accumulate<F: PairForce>(
     tables: &PairTables,
     p: &Particles,
     acc: &mut [[i64; 3]],
+    scratch: &mut PairScratch,
 ) -> Option<Overflow> {
     let rc2 = rc * rc;
     let (ncx_ext, ncy, ncz) = (cells.ncx_ext, cells.ncy, cells.ncz);
+    let n_local = p.n_local;
     let mut overflow = None;
     let ns = tables.n_species;
     let x = &p.x[..];
     let vt = &p.vt[..];
     let id = &p.id[..];
     let sp = &p.species[..];
-    for cx in 0..ncx_ext {
-        let a_owned = cx >= 1 && cx + 1 < ncx_ext;
+    let cand = &mut scratch.cand;
+    // Ranges of the half shell, and whether a pair across it may need the minimum image.
+    let mut ranges = [(0usize, 0usize, false); 13];
+    let wraps_x_left = cells.ghost_left_wraps;
+    let wraps_x_right = cells.ghost_right_wraps;
+    for cx in 0..ncx_ext - 1 {
+        // Column ncx + 1 (right ghosts) has no owned cell in its half shell.
+        let a_owned = cx >= 1;
         for cy in 0..ncy {
             for cz in 0..ncz {
                 let ca = (cx * ncy + cy) * ncz + cz;
@@ -165,90 +191,116 @@ pub fn accumulate<F: PairForce>(
                 if a0 == a1 {
                     continue;
                 }
-                // The cell with itself, then the half shell.
-                for s in 0..=HALF_SHELL.len() {
-                    let (cb, b_owned) = if s == 0 {
-                        if !a_owned {
-                            continue;
-                        }
-                        (ca, true)
-                    } else {
-                        let (dx, dy, dz) = HALF_SHELL[s - 1];
-                        let bx_ = cx as i32 + dx;
-                        if bx_ as usize >= ncx_ext {
-                            continue;
-                        }
-                        let b_owned = bx_ >= 1 && (bx_ as usize) + 1 < ncx_ext;
-                        if !a_owned && !b_owned {
-                            continue;
-                        }
-                        let by = (cy as i32 + dy).rem_euclid(ncy as i32) as usize;
-                        let bz = (cz as i32 + dz).rem_euclid(ncz as i32) as usize;
-                        (((bx_ as usize) * ncy + by) * ncz + bz, b_owned)
-                    };
-                    let (b0, b1) = cells.range(cb);
-                    for i in a0..a1 {
-                        let xi = x[i];
-                        let vi = vt[i];
-                        let idi = id[i];
-                        let row = sp[i] as usize * ns;
-                        let j0 = if s == 0 { i + 1 } else { b0 };
-                        let mut fi = [0i64; 3];
-                        for j in j0..b1 {
-                            let d = bx.min_image(&xi, &x[j]);
-                            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                            if r2 >= rc2 {
-                                continue;
+                let mut nr = 0;
+                for &(dx, dy, dz) in HALF_SHELL.iter() {
+                    if !a_owned && dx == 0 {
+                        continue;
+                    }
+                    let bx_ = cx + dx as usize;
+                    let (by, bz) = (cy as i32 + dy, cz as i32 + dz);
+                    // Plain differences equal the minimum image bit for bit unless a
+                    // periodic boundary lies between the two cells.
+                    let wrap = by < 0
+                        || by >= ncy as i32
+                        || bz < 0
+                        || bz >= ncz as i32
+                        || (cx == 0 && wraps_x_left)
+                        || (bx_ == ncx_ext - 1 && wraps_x_right)
+                        || ncy < 5
+                        || ncz < 5;
+                    let by = by.rem_euclid(ncy as i32) as usize;
+                    let bz = bz.rem_euclid(ncz as i32) as usize;
+                    let r = cells.range((bx_ * ncy + by) * ncz + bz);
+                    if r.1 > r.0 {
+                        ranges[nr] = (r.0, r.1, wrap);
+                        nr += 1;
+                    }
+                }
+                let self_wrap = ncy < 5 || ncz < 5 || (cx == 0 && wraps_x_left);
+                for i in a0..a1 {
+                    let xi = x[i];
+                    // Phase 1: partners within rc, collected without a branch.
+                    let own = if a_owned { (i + 1, a1, self_wrap) } else { (0, 0, false) };
+                    let total: usize = (own.1 - own.0) + ranges[..nr].iter().map(|r| r.1 - r.0).sum::<usize>();
+                    cand.clear();
+                    cand.resize(total, 0);
+                    let mut n = 0;
+                    for &(b0, b1, wrap) in std::iter::once(&own).chain(ranges[..nr].iter()) {
+                        if wrap {
+                            for j in b0..b1 {
+                                let d = bx.min_image(&xi, &x[j]);
+                                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                                cand[n] = j as u32;
+                                n += (r2 < rc2) as usize;
                             }
-                            let k = row + sp[j] as usize;
-                            if tables.skip[k] {
-                                continue;
+                        } else {
+                            for j in b0..b1 {
+                                let xj = &x[j];
+                                let d = [xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2]];
+                                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                                cand[n] = j as u32;
+                                n += (r2 < rc2) as usize;
                             }
-                            let vj = vt[j];
-                            let dv = [vi[0] - vj[0], vi[1] - vj[1], vi[2] - vj[2]];
-                            let idj = id[j];
-                            // The value depends only on the unordered pair: d.dv, r2 and the
-                            // noise (keyed on min/max id) are unchanged under i <-> j.
-                            let args = PairArgs {
-                                r2,
-                                dr: &d,
-                                dv: &dv,
-                                a_ij: tables.a_ij[k],
-                                id_lo: idi.min(idj),
-                                id_hi: idi.max(idj),
+                        }
+                    }
+                    cand.truncate(n);
+                    // Phase 2: forces.
+                    let vi = vt[i];
+                    let idi = id[i];
+                    let row = sp[i] as usize * ns;
+                    let mut fi = [0i64; 3];
+                    for &j in cand.iter() {
+                        let j = j as usize;
+                        let k = row + sp[j] as usize;
+                        if tables.skip[k] {
+                            continue;
+                        }
+                        let d = bx.min_image(&xi, &x[j]);
+                        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                        let vj = vt[j];
+                        let dv = [vi[0] - vj[0], vi[1] - vj[1], vi[2] - vj[2]];
+                        let idj = id[j];
+                        // The value depends only on the unordered pair: d.dv, r2 and the
+                        // noise (keyed on min/max id) are unchanged under i <-> j.
+                        let args = PairArgs {
+                            r2,
+                            dr: &d,
+                            dv: &dv,
+                            a_ij: tables.a_ij[k],
+                            id_lo: idi.min(idj),
+                            id_hi: idi.max(idj),
+                        };
+                        let s_ = force.f_over_r(&args);
+                        let f = [s_ * d[0], s_ * d[1], s_ * d[2]];
+                        if !(f[0].abs() < FORCE_LIMIT && f[1].abs() < FORCE_LIMIT && f[2].abs() < FORCE_LIMIT) {
+                            let worst = if f.iter().any(|v| !v.is_finite()) {
+                                f64::NAN
+                            } else {
+                                f.iter().fold(0.0f64, |m, v| m.max(v.abs()))
                             };
-                            let s_ = force.f_over_r(&args);
-                            let f = [s_ * d[0], s_ * d[1], s_ * d[2]];
-                            if !(f[0].abs() < FORCE_LIMIT && f[1].abs() < FORCE_LIMIT && f[2].abs() < FORCE_LIMIT) {
-                                let worst = if f.iter().any(|v| !v.is_finite()) {
-                                    f64::NAN
-                                } else {
-                                    f.iter().fold(0.0f64, |m, v| m.max(v.abs()))
-                                };
-                                overflow.get_or_insert(Overflow { id_a: idi, id_b: idj, value: worst });
-                                continue;
-                            }
-                            let q = [
-                                (f[0] * FORCE_SCALE) as i64,
-                                (f[1] * FORCE_SCALE) as i64,
-                                (f[2] * FORCE_SCALE) as i64,
-                            ];
-                            fi[0] += q[0];
-                            fi[1] += q[1];
-                            fi[2] += q[2];
-                            if b_owned {
-                                let aj = &mut acc[j];
-                                aj[0] -= q[0];
-                                aj[1] -= q[1];
-                                aj[2] -= q[2];
-                            }
+                            overflow.get_or_insert(Overflow { id_a: idi, id_b: idj, value: worst });
+                            continue;
                         }
-                        if a_owned {
-                            let ai = &mut acc[i];
-                            ai[0] += fi[0];
-                            ai[1] += fi[1];
-                            ai[2] += fi[2];
+                        let q = [
+                            (f[0] * FORCE_SCALE) as i64,
+                            (f[1] * FORCE_SCALE) as i64,
+                            (f[2] * FORCE_SCALE) as i64,
+                        ];
+                        fi[0] += q[0];
+                        fi[1] += q[1];
+                        fi[2] += q[2];
+                        if j < n_local {
+                            let aj = &mut acc[j];
+                            aj[0] -= q[0];
+                            aj[1] -= q[1];
+                            aj[2] -= q[2];
                         }
+                    }
+                    if a_owned {
+                        let ai = &mut acc[i];
+                        ai[0] += fi[0];
+                        ai[1] += fi[1];
+                        ai[2] += fi[2];
                     }
                 }
             }
