@@ -204,7 +204,7 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
         Ok(o) => (o, Ok(())),
         Err(e) => (None, Err(e)),
     };
-    agree(t, verdict).map_err(|e| Failure::Input(format!("key 'output.file' = {:?}: {e}", scene.output.file)))?;
+    agree(t, verdict).map_err(|e| Failure::Input(format!("{}: key 'output.file' = {:?}: {e}", o.scene, scene.output.file)))?;
     let ckpt_path = PathBuf::from(&scene.output.checkpoint);
 
     // ---- start-up report --------------------------------------------------------------

@@ -275,3 +275,81 @@ impl Engine {
         s
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::comm::local::LocalTransport;
+    use crate::physics::init::initial_state;
+    use crate::physics::pair::PairArgs;
+    use crate::particles::NO_BODY;
+
+    fn engine(l: [f64; 3], n: usize, k: f64) -> Engine {
+        let bx = SimBox::new(l);
+        let dec = Decomposition::new(&bx, 1.0, 0, 1);
+        let mut p = Particles::with_capacity(n, 0);
+        for q in initial_state(&[], n, &bx, 1.0, &[1.0], &[false], 3) {
+            p.push_local(q.id, 0, NO_BODY, q.x, q.v, q.v, [0.0; 3], [0; 3], &[]);
+        }
+        let species = SpeciesTable { mass: vec![1.0], inv_mass: vec![1.0], frozen: vec![false] };
+        let pair = Engine::make_pair("dpd", 4.5, k, 1.0, 0.01, 1.0, 9, false);
+        let body = BodyForces::new(vec![[0.0; 3]], &[false], None);
+        Engine::new(bx, dec, 1.0, p, species, &[25.0], pair, body, 0.01, 0.65)
+    }
+
+    /// The cell/ghost pair loop gives exactly the fixed-point forces of an all-pairs loop.
+    #[test]
+    fn pair_loop_matches_all_pairs_bit_for_bit() {
+        for (l, k) in [([6.0, 5.0, 7.0], 1.0), ([3.0, 3.5, 4.0], 0.25), ([8.0, 6.0, 5.0], 0.5)] {
+            let n = (3.0 * l[0] * l[1] * l[2]) as usize;
+            let mut e = engine(l, n, k);
+            let t = LocalTransport;
+            e.refresh_forces(&t);
+            assert!(e.fault.is_none());
+            let p = &e.p;
+            let mut brute = vec![[0i64; 3]; p.n_local];
+            for i in 0..p.n_local {
+                for j in i + 1..p.n_local {
+                    let d = e.bx.min_image(&p.x[i], &p.x[j]);
+                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                    if r2 >= 1.0 {
+                        continue;
+                    }
+                    let dv = [p.vt[i][0] - p.vt[j][0], p.vt[i][1] - p.vt[j][1], p.vt[i][2] - p.vt[j][2]];
+                    let args = PairArgs { r2, dr: &d, dv: &dv, a_ij: 25.0, id_lo: p.id[i].min(p.id[j]), id_hi: p.id[i].max(p.id[j]) };
+                    let s = match &e.pair {
+                        PairKind::DpdLinear(f) => f.f_over_r(&args),
+                        PairKind::DpdQuarter(f) => f.f_over_r(&args),
+                        PairKind::DpdPower(f) => f.f_over_r(&args),
+                        PairKind::Conservative(f) => f.f_over_r(&args),
+                    };
+                    for c in 0..3 {
+                        let q = (s * d[c] * FORCE_SCALE) as i64;
+                        brute[i][c] += q;
+                        brute[j][c] -= q;
+                    }
+                }
+            }
+            assert_eq!(e.acc, brute, "box {l:?}");
+            // Newton's third law holds exactly in fixed point: momentum is conserved.
+            assert_eq!(e.fixed_point_force_sum(), [0, 0, 0]);
+        }
+    }
+
+    #[test]
+    fn momentum_is_conserved_to_round_off() {
+        let mut e = engine([6.0, 6.0, 6.0], 648, 1.0);
+        let t = LocalTransport;
+        e.refresh_forces(&t);
+        let p0: [f64; 3] = (0..3).map(|c| e.p.v.iter().map(|v| v[c]).sum::<f64>()).collect::<Vec<_>>().try_into().unwrap();
+        for _ in 0..500 {
+            e.step(&t);
+            assert_eq!(e.fixed_point_force_sum(), [0, 0, 0]);
+        }
+        for c in 0..3 {
+            let p: f64 = e.p.v.iter().map(|v| v[c]).sum();
+            assert!((p - p0[c]).abs() < 1e-10, "component {c}: {p} vs {}", p0[c]);
+        }
+        assert!(e.fault.is_none());
+    }
+}

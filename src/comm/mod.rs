@@ -3,6 +3,7 @@
 //! (ghost field refresh). Owner-computes pair forces need no reverse communication.
 
 pub mod halo;
+pub mod local;
 pub mod mpi_transport;
 
 /// Message passing between the ranks of one run. All calls are collective over the run or

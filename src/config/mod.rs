@@ -144,7 +144,7 @@ pub fn parse(file: &str, text: &str, sets: &[String]) -> Result<Scene, InputErro
         file: file.into(),
         key: String::new(),
         value: String::new(),
-        rule: format!("malformed TOML: {}", e.message().trim()) + &line_of(text, e.span()),
+        rule: format!("malformed TOML: {}", e.message().trim().replace('\n', "; ")) + &line_of(text, &e),
     })?;
     for s in sets {
         reader::apply_set(&mut root, s)?;
@@ -155,10 +155,20 @@ pub fn parse(file: &str, text: &str, sets: &[String]) -> Result<Scene, InputErro
     Ok(scene)
 }
 
-fn line_of(text: &str, span: Option<std::ops::Range<usize>>) -> String {
-    match span {
-        Some(s) => format!(" (line {})", text[..s.start.min(text.len())].lines().count().max(1)),
-        None => String::new(),
+fn line_of(text: &str, e: &toml::de::Error) -> String {
+    match e.span() {
+        Some(s) => {
+            let line = text[..s.start.min(text.len())].matches('\n').count() + 1;
+            format!(" (line {line})")
+        }
+        None => {
+            // The display form carries "at line N, column M" when the span is not exposed.
+            let full = e.to_string();
+            match full.find("line ") {
+                Some(i) => format!(" ({})", full[i..].lines().next().unwrap_or("").trim()),
+                None => String::new(),
+            }
+        }
     }
 }
 

@@ -1,0 +1,31 @@
+//! A single-process [`Transport`] without MPI: the rank is its own neighbour. The binary
+//! always uses MPI (also on one rank); this one lets unit tests drive the engine.
+
+use super::Transport;
+
+#[derive(Default)]
+pub struct LocalTransport;
+
+impl Transport for LocalTransport {
+    fn rank(&self) -> usize {
+        0
+    }
+    fn size(&self) -> usize {
+        1
+    }
+    fn shift(&self, to_left: &[f64], to_right: &[f64], from_left: &mut Vec<f64>, from_right: &mut Vec<f64>) {
+        // What goes left arrives from the right, and vice versa.
+        from_right.clear();
+        from_right.extend_from_slice(to_left);
+        from_left.clear();
+        from_left.extend_from_slice(to_right);
+    }
+    fn sum_f64(&self, _buf: &mut [f64]) {}
+    fn max_i64(&self, _buf: &mut [i64]) {}
+    fn gather_f64(&self, local: &[f64], out: &mut Vec<f64>) {
+        out.clear();
+        out.extend_from_slice(local);
+    }
+    fn broadcast_bytes(&self, _buf: &mut Vec<u8>) {}
+    fn barrier(&self) {}
+}

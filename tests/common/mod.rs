@@ -1,0 +1,91 @@
+//! Helpers for the integration tests: run the real binary (alone or under mpirun) and read
+//! its HDF5 output.
+#![allow(dead_code)]
+
+use dpd_par::output::h5::H5File;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+pub fn bin() -> &'static str {
+    env!("CARGO_BIN_EXE_dpd-par")
+}
+
+/// A fresh scratch directory per test.
+pub fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("dpd-par-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+pub fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn mpi_env(c: &mut Command) {
+    c.env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .env("OMPI_MCA_rmaps_base_oversubscribe", "1")
+        .env("OMPI_MCA_mpi_yield_when_idle", "1")
+        .env("OMPI_MCA_btl", "self,vader")
+        .env("HDF5_USE_FILE_LOCKING", "FALSE");
+}
+
+/// Runs `dpd-par ARGS` on `n` ranks; n = 1 runs the binary directly (no mpirun).
+pub fn run(n: usize, args: &[&str]) -> Output {
+    let mut c = if n == 1 {
+        Command::new(bin())
+    } else {
+        let mut c = Command::new("mpirun");
+        c.args(["-n", &n.to_string(), "--oversubscribe", bin()]);
+        c
+    };
+    mpi_env(&mut c);
+    c.args(args);
+    c.output().expect("cannot start dpd-par")
+}
+
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+pub fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// Runs and asserts success, returning stdout.
+pub fn run_ok(n: usize, args: &[&str]) -> String {
+    let o = run(n, args);
+    assert!(o.status.success(), "dpd-par {args:?} on {n} ranks failed: {}\n{}", stderr(&o), stdout(&o));
+    stdout(&o)
+}
+
+pub fn read_f64(file: &Path, dataset: &str) -> Vec<f64> {
+    let f = H5File::open_read(file).unwrap();
+    f.read_f64(dataset).unwrap_or_else(|e| panic!("{e}")).0
+}
+
+pub fn read_i64(file: &Path, dataset: &str) -> Vec<i64> {
+    let f = H5File::open_read(file).unwrap();
+    f.read_i64(dataset).unwrap_or_else(|e| panic!("{e}")).0
+}
+
+/// Final-frame positions and velocities as raw bits, for byte-for-byte comparison.
+pub fn final_state_bits(file: &Path) -> (Vec<u64>, Vec<u64>, Vec<i64>) {
+    let x = read_f64(file, "/particles/all/position/value");
+    let v = read_f64(file, "/particles/all/velocity/value");
+    let id = read_i64(file, "/particles/all/id/value");
+    let n = id.len();
+    let last = |a: &[f64]| a[a.len() - 3 * n..].iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    (last(&x), last(&v), id)
+}
+
+pub fn result(file: &Path, name: &str) -> (f64, f64) {
+    let f = H5File::open_read(file).unwrap();
+    let path = format!("/results/{name}");
+    let v = f.read_f64(&path).unwrap_or_else(|e| panic!("{e}")).0[0];
+    let e = f.get_attr_f64(&path, "stderr").unwrap();
+    (v, e)
+}
