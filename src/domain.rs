@@ -28,11 +28,10 @@ impl SimBox {
     pub fn min_image(&self, a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
         let mut d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
         for k in 0..3 {
-            if d[k] > self.half[k] {
-                d[k] -= self.length[k];
-            } else if d[k] < -self.half[k] {
-                d[k] += self.length[k];
-            }
+            // Branch-free: subtracting or adding 0 * L leaves d's bits alone.
+            let up = (d[k] > self.half[k]) as u8 as f64;
+            let down = (d[k] < -self.half[k]) as u8 as f64;
+            d[k] = d[k] - up * self.length[k] + down * self.length[k];
         }
         d
     }

@@ -121,6 +121,21 @@ impl PairRng {
         SQRT_3 * u32_to_symmetric(w[0])
     }
 
+    /// `uniform_unit_variance` for many pairs at once (`lo[k] <= hi[k]` already sorted), as
+    /// one straight-line loop the compiler can vectorise across pairs. Same bits as the
+    /// scalar call.
+    pub fn uniform_unit_variance_batch(&self, step: u64, purpose: Purpose, lo: &[u32], hi: &[u32], out: &mut [f64]) {
+        let step_hi = ((step >> 32) as u32) & 0xFFFF;
+        let c2 = step as u32;
+        let c3 = (step_hi << 16) | purpose as u32;
+        let n = out.len().min(lo.len()).min(hi.len());
+        let (lo, hi, out) = (&lo[..n], &hi[..n], &mut out[..n]);
+        for k in 0..n {
+            let w = philox4x32_10([lo[k], hi[k], c2, c3], self.key);
+            out[k] = SQRT_3 * u32_to_symmetric(w[0]);
+        }
+    }
+
     /// Both Box-Muller outputs from words 0,1:
     /// r = sqrt(-2 ln u1), u1 in (0,1]; (r cos 2 pi u2, r sin 2 pi u2).
     #[inline]
@@ -461,5 +476,18 @@ mod tests {
             dt * 1e9 / n as f64,
             n as f64 / dt / 1e6
         );
+    }
+
+    #[test]
+    fn batch_matches_scalar() {
+        let g = PairRng::new(0xdead_beef_1234);
+        let lo: Vec<u32> = (0..1000).map(|k| k * 7).collect();
+        let hi: Vec<u32> = (0..1000).map(|k| k * 7 + 1 + k % 13).collect();
+        let mut out = vec![0.0; 1000];
+        g.uniform_unit_variance_batch(123_456_789_012, Purpose::DpdNoise, &lo, &hi, &mut out);
+        for k in 0..1000 {
+            let s = g.uniform_unit_variance(123_456_789_012, Purpose::DpdNoise, hi[k], lo[k]);
+            assert_eq!(out[k].to_bits(), s.to_bits());
+        }
     }
 }

@@ -281,7 +281,6 @@ mod tests {
     use super::*;
     use crate::comm::local::LocalTransport;
     use crate::physics::init::initial_state;
-    use crate::physics::pair::PairArgs;
     use crate::particles::NO_BODY;
 
     fn engine(l: [f64; 3], n: usize, k: f64) -> Engine {
@@ -316,12 +315,13 @@ mod tests {
                         continue;
                     }
                     let dv = [p.vt[i][0] - p.vt[j][0], p.vt[i][1] - p.vt[j][1], p.vt[i][2] - p.vt[j][2]];
-                    let args = PairArgs { r2, dr: &d, dv: &dv, a_ij: 25.0, id_lo: p.id[i].min(p.id[j]), id_hi: p.id[i].max(p.id[j]) };
+                    let dd = d[0] * dv[0] + d[1] * dv[1] + d[2] * dv[2];
+                    let (lo, hi) = (p.id[i].min(p.id[j]), p.id[i].max(p.id[j]));
                     let s = match &e.pair {
-                        PairKind::DpdLinear(f) => f.f_over_r(&args),
-                        PairKind::DpdQuarter(f) => f.f_over_r(&args),
-                        PairKind::DpdPower(f) => f.f_over_r(&args),
-                        PairKind::Conservative(f) => f.f_over_r(&args),
+                        PairKind::DpdLinear(f) => f.f_over_r(r2, dd, 25.0, lo, hi),
+                        PairKind::DpdQuarter(f) => f.f_over_r(r2, dd, 25.0, lo, hi),
+                        PairKind::DpdPower(f) => f.f_over_r(r2, dd, 25.0, lo, hi),
+                        PairKind::Conservative(f) => f.f_over_r(r2, dd, 25.0, lo, hi),
                     };
                     for c in 0..3 {
                         let q = (s * d[c] * FORCE_SCALE) as i64;

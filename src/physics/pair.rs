@@ -5,22 +5,28 @@
 
 use crate::rng::{PairRng, Purpose};
 
-/// What the pair loop hands an evaluator.
-pub struct PairArgs<'a> {
-    pub r2: f64,
-    pub dr: &'a [f64; 3],
-    pub dv: &'a [f64; 3],
+/// A batch of pairs within rc, in structure-of-arrays form. `dr_dv` = (x_lo - x_hi).(v~_lo -
+/// v~_hi), which is unchanged under lo <-> hi, so it needs no orientation.
+pub struct PairBatch<'a> {
+    pub r2: &'a [f64],
+    pub dr_dv: &'a [f64],
     /// a_ij = sqrt(a_i a_j) (Eq. 2), looked up by the loop.
-    pub a_ij: f64,
-    pub id_lo: u32,
-    pub id_hi: u32,
+    pub a_ij: &'a [f64],
+    pub id_lo: &'a [u32],
+    pub id_hi: &'a [u32],
 }
 
-/// A pairwise central force. Returns `F/r`, so that the force on `lo` is `F/r * dr`.
+/// A pairwise central force. Returns `F/r`, so that the force on i is `F/r * (x_i - x_j)`.
 pub trait PairForce {
     /// Ghosts must carry v~ (forwarded every step) when this is true.
     const NEEDS_VELOCITY: bool;
-    fn f_over_r(&self, p: &PairArgs) -> f64;
+    fn f_over_r(&self, r2: f64, dr_dv: f64, a_ij: f64, id_lo: u32, id_hi: u32) -> f64;
+    /// The same for a batch, bit for bit; `noise` is scratch as long as `out`.
+    fn f_over_r_batch(&self, b: &PairBatch, _noise: &mut [f64], out: &mut [f64]) {
+        for k in 0..out.len() {
+            out[k] = self.f_over_r(b.r2[k], b.dr_dv[k], b.a_ij[k], b.id_lo[k], b.id_hi[k]);
+        }
+    }
 }
 
 /// Envelope w_R(r) = (1 - r/rc)^k (Eq. 4) as a function of w = 1 - r/rc.
@@ -63,9 +69,9 @@ pub struct Conservative {
 impl PairForce for Conservative {
     const NEEDS_VELOCITY: bool = false;
     #[inline(always)]
-    fn f_over_r(&self, p: &PairArgs) -> f64 {
-        let r = p.r2.sqrt();
-        p.a_ij * (1.0 - r * self.inv_rc) / r
+    fn f_over_r(&self, r2: f64, _dr_dv: f64, a_ij: f64, _lo: u32, _hi: u32) -> f64 {
+        let r = r2.sqrt();
+        a_ij * (1.0 - r * self.inv_rc) / r
     }
 }
 
@@ -83,21 +89,49 @@ pub struct Dpd<E: Envelope> {
     pub gaussian: bool,
 }
 
-impl<E: Envelope> PairForce for Dpd<E> {
-    const NEEDS_VELOCITY: bool = true;
+impl<E: Envelope> Dpd<E> {
+    /// The formula, shared by the scalar and the batch path so both give the same bits.
     #[inline(always)]
-    fn f_over_r(&self, p: &PairArgs) -> f64 {
-        let r = p.r2.sqrt();
+    fn core(&self, r2: f64, dr_dv: f64, a_ij: f64, xi: f64) -> f64 {
+        let r = r2.sqrt();
         let inv_r = 1.0 / r;
         let w = 1.0 - r * self.inv_rc;
         let wr = self.envelope.w_r(w);
-        let e_dv = (p.dr[0] * p.dv[0] + p.dr[1] * p.dv[1] + p.dr[2] * p.dv[2]) * inv_r;
-        let xi = if self.gaussian {
-            self.rng.gaussian(self.step, Purpose::DpdNoise, p.id_lo, p.id_hi)
+        let e_dv = dr_dv * inv_r;
+        (a_ij * w + wr * (self.sigma_dt * xi - self.gamma * wr * e_dv)) * inv_r
+    }
+
+    #[inline(always)]
+    fn noise(&self, lo: u32, hi: u32) -> f64 {
+        if self.gaussian {
+            self.rng.gaussian(self.step, Purpose::DpdNoise, lo, hi)
         } else {
-            self.rng.uniform_unit_variance(self.step, Purpose::DpdNoise, p.id_lo, p.id_hi)
-        };
-        (p.a_ij * w + wr * (self.sigma_dt * xi - self.gamma * wr * e_dv)) * inv_r
+            self.rng.uniform_unit_variance(self.step, Purpose::DpdNoise, lo, hi)
+        }
+    }
+}
+
+impl<E: Envelope> PairForce for Dpd<E> {
+    const NEEDS_VELOCITY: bool = true;
+    #[inline(always)]
+    fn f_over_r(&self, r2: f64, dr_dv: f64, a_ij: f64, lo: u32, hi: u32) -> f64 {
+        self.core(r2, dr_dv, a_ij, self.noise(lo, hi))
+    }
+
+    fn f_over_r_batch(&self, b: &PairBatch, noise: &mut [f64], out: &mut [f64]) {
+        let n = out.len();
+        let noise = &mut noise[..n];
+        if self.gaussian {
+            for k in 0..n {
+                noise[k] = self.noise(b.id_lo[k], b.id_hi[k]);
+            }
+        } else {
+            self.rng.uniform_unit_variance_batch(self.step, Purpose::DpdNoise, &b.id_lo[..n], &b.id_hi[..n], noise);
+        }
+        let (r2, dd, a) = (&b.r2[..n], &b.dr_dv[..n], &b.a_ij[..n]);
+        for k in 0..n {
+            out[k] = self.core(r2[k], dd[k], a[k], noise[k]);
+        }
     }
 }
 
@@ -105,8 +139,10 @@ impl<E: Envelope> PairForce for Dpd<E> {
 mod tests {
     use super::*;
 
-    fn args<'a>(dr: &'a [f64; 3], dv: &'a [f64; 3]) -> PairArgs<'a> {
-        PairArgs { r2: dr.iter().map(|x| x * x).sum(), dr, dv, a_ij: 25.0, id_lo: 3, id_hi: 9 }
+    fn eval<F: PairForce>(f: &F, dr: &[f64; 3], dv: &[f64; 3]) -> f64 {
+        let r2 = dr.iter().map(|x| x * x).sum();
+        let dd = dr[0] * dv[0] + dr[1] * dv[1] + dr[2] * dv[2];
+        f.f_over_r(r2, dd, 25.0, 3, 9)
     }
 
     #[test]
@@ -116,7 +152,7 @@ mod tests {
         let u = |r: f64| 25.0 * 0.5 * (1.0 - r).powi(2);
         for &r in &[0.1, 0.37, 0.5, 0.81, 0.99] {
             let dr = [r, 0.0, 0.0];
-            let f = c.f_over_r(&args(&dr, &[0.0; 3])) * r;
+            let f = eval(&c, &dr, &[0.0; 3]) * r;
             let h = 1e-6;
             let fd = -(u(r + h) - u(r - h)) / (2.0 * h);
             assert!((f - fd).abs() < 1e-7, "r={r}: {f} vs {fd}");
@@ -135,11 +171,31 @@ mod tests {
     fn dissipative_part_opposes_approach() {
         let d = Dpd { inv_rc: 1.0, gamma: 4.5, sigma_dt: 0.0, envelope: Linear, rng: PairRng::new(1), step: 0, gaussian: false };
         let dr = [0.5, 0.0, 0.0];
-        let at_rest = d.f_over_r(&args(&dr, &[0.0; 3]));
+        let at_rest = eval(&d, &dr, &[0.0; 3]);
         // lo moving away from hi along +e: the dissipative force pulls it back.
-        let leaving = d.f_over_r(&args(&dr, &[1.0, 0.0, 0.0]));
+        let leaving = eval(&d, &dr, &[1.0, 0.0, 0.0]);
         assert!(leaving < at_rest);
         assert!((at_rest - (at_rest - leaving) - leaving).abs() < 1e-12);
         assert!(((at_rest - leaving) * 0.5 - 4.5 * 0.25).abs() < 1e-12);
+    }
+
+    #[test]
+    fn batch_equals_scalar_bit_for_bit() {
+        for gaussian in [false, true] {
+            let d = Dpd { inv_rc: 1.0, gamma: 4.5, sigma_dt: 30.0, envelope: QuarterPower, rng: PairRng::new(5), step: 77, gaussian };
+            let n = 100;
+            let r2: Vec<f64> = (0..n).map(|k| 0.01 + 0.0098 * k as f64).collect();
+            let dd: Vec<f64> = (0..n).map(|k| (k as f64 - 50.0) * 0.013).collect();
+            let a = vec![25.0; n];
+            let lo: Vec<u32> = (0..n as u32).collect();
+            let hi: Vec<u32> = (0..n as u32).map(|k| 1000 + 3 * k).collect();
+            let b = PairBatch { r2: &r2, dr_dv: &dd, a_ij: &a, id_lo: &lo, id_hi: &hi };
+            let mut out = vec![0.0; n];
+            let mut noise = vec![0.0; n];
+            d.f_over_r_batch(&b, &mut noise, &mut out);
+            for k in 0..n {
+                assert_eq!(out[k].to_bits(), d.f_over_r(r2[k], dd[k], 25.0, lo[k], hi[k]).to_bits());
+            }
+        }
     }
 }

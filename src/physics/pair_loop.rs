@@ -6,7 +6,7 @@
 //! trajectories be identical on any rank count (rank-invariance.md, point 3). The force on
 //! particle i from j is `trunc(F_ij * 2^32)` and j gets exactly the negative.
 
-use super::pair::{PairArgs, PairForce};
+use super::pair::{PairBatch, PairForce};
 use crate::domain::{Decomposition, SimBox};
 use crate::particles::Particles;
 
@@ -143,20 +143,67 @@ pub struct Overflow {
     pub value: f64,
 }
 
-/// Reusable candidate buffer for the pair loop.
+/// Pairs gathered before a force batch runs.
+const BATCH: usize = 1024;
+
+/// Reusable buffers of the pair loop (no allocation once warmed up).
 #[derive(Default)]
 pub struct PairScratch {
-    cand: Vec<u32>,
+    // Members of the current cell and its half shell, shifted into the cell's frame.
+    nx: Vec<f64>,
+    ny: Vec<f64>,
+    nz: Vec<f64>,
+    nj: Vec<u32>,
+    // The pair batch.
+    bi: Vec<u32>,
+    bj: Vec<u32>,
+    d: Vec<[f64; 3]>,
+    r2: Vec<f64>,
+    dd: Vec<f64>,
+    a: Vec<f64>,
+    lo: Vec<u32>,
+    hi: Vec<u32>,
+    out: Vec<f64>,
+    noise: Vec<f64>,
+}
+
+impl PairScratch {
+    fn ensure(&mut self) {
+        if self.bi.len() < BATCH {
+            self.bi.resize(BATCH, 0);
+            self.bj.resize(BATCH, 0);
+            self.d.resize(BATCH, [0.0; 3]);
+            self.r2.resize(BATCH, 0.0);
+            self.dd.resize(BATCH, 0.0);
+            self.a.resize(BATCH, 0.0);
+            self.lo.resize(BATCH, 0);
+            self.hi.resize(BATCH, 0);
+            self.out.resize(BATCH, 0.0);
+            self.noise.resize(BATCH, 0.0);
+        }
+    }
+}
+
+/// Everything a batch flush reads.
+struct Ctx<'a, F: PairForce> {
+    force: &'a F,
+    bx: &'a SimBox,
+    rc2: f64,
+    tables: &'a PairTables,
+    p: &'a Particles,
 }
 
 /// Adds every pair force within `rc` on owned particles into `acc` (fixed point, length
 /// `n_local`). Returns the first out-of-range pair, if any (that pair is not added).
 ///
-/// Two phases per particle: a branch-free pass over the stencil collects the partners
-/// within rc (the cut-off test is unpredictable, so it must not be a branch), then the
-/// force pass runs over that short list.
-#[allow(clippy::too_many_arguments)]
+/// Per cell, the members of the cell and its half shell are copied into one contiguous
+/// buffer, shifted across periodic boundaries, and each particle of the cell is tested
+/// against it without branches (a slightly loose cut-off: this pass only pre-selects).
+/// Pre-selected pairs go into a batch; the batch recomputes each separation with the
+/// minimum-image rule, applies the exact cut-off, evaluates the forces in one loop (so the
+/// generator can be vectorised) and adds them in fixed point.
 #[inline(never)]
+#[allow(clippy::too_many_arguments)]
 pub fn accumulate<F: PairForce>(
     force: &F,
     cells: &CellList,
@@ -165,22 +212,15 @@ pub fn accumulate<F: PairForce>(
     tables: &PairTables,
     p: &Particles,
     acc: &mut [[i64; 3]],
-    scratch: &mut PairScratch,
+    sc: &mut PairScratch,
 ) -> Option<Overflow> {
-    let rc2 = rc * rc;
+    sc.ensure();
+    let ctx = Ctx { force, bx, rc2: rc * rc, tables, p };
+    let loose = (rc * (1.0 + 1e-9)) * (rc * (1.0 + 1e-9));
     let (ncx_ext, ncy, ncz) = (cells.ncx_ext, cells.ncy, cells.ncz);
-    let n_local = p.n_local;
-    let mut overflow = None;
-    let ns = tables.n_species;
     let x = &p.x[..];
-    let vt = &p.vt[..];
-    let id = &p.id[..];
-    let sp = &p.species[..];
-    let cand = &mut scratch.cand;
-    // Ranges of the half shell, and whether a pair across it may need the minimum image.
-    let mut ranges = [(0usize, 0usize, false); 13];
-    let wraps_x_left = cells.ghost_left_wraps;
-    let wraps_x_right = cells.ghost_right_wraps;
+    let mut overflow = None;
+    let mut nb = 0usize;
     for cx in 0..ncx_ext - 1 {
         // Column ncx + 1 (right ghosts) has no owned cell in its half shell.
         let a_owned = cx >= 1;
@@ -191,120 +231,114 @@ pub fn accumulate<F: PairForce>(
                 if a0 == a1 {
                     continue;
                 }
-                let mut nr = 0;
+                sc.nx.clear();
+                sc.ny.clear();
+                sc.nz.clear();
+                sc.nj.clear();
+                let push_cell = |sc: &mut PairScratch, (b0, b1): (usize, usize), s: [f64; 3]| {
+                    for j in b0..b1 {
+                        sc.nx.push(x[j][0] + s[0]);
+                        sc.ny.push(x[j][1] + s[1]);
+                        sc.nz.push(x[j][2] + s[2]);
+                        sc.nj.push(j as u32);
+                    }
+                };
+                push_cell(sc, (a0, a1), [0.0; 3]);
                 for &(dx, dy, dz) in HALF_SHELL.iter() {
                     if !a_owned && dx == 0 {
                         continue;
                     }
-                    let bx_ = cx + dx as usize;
+                    let bcx = cx + dx as usize;
                     let (by, bz) = (cy as i32 + dy, cz as i32 + dz);
-                    // Plain differences equal the minimum image bit for bit unless a
-                    // periodic boundary lies between the two cells.
-                    let wrap = by < 0
-                        || by >= ncy as i32
-                        || bz < 0
-                        || bz >= ncz as i32
-                        || (cx == 0 && wraps_x_left)
-                        || (bx_ == ncx_ext - 1 && wraps_x_right)
-                        || ncy < 5
-                        || ncz < 5;
+                    let sx = if (cx == 0 && cells.ghost_left_wraps) || (bcx == ncx_ext - 1 && cells.ghost_right_wraps) {
+                        bx.length[0]
+                    } else {
+                        0.0
+                    };
+                    let sy = if by < 0 { -bx.length[1] } else if by >= ncy as i32 { bx.length[1] } else { 0.0 };
+                    let sz = if bz < 0 { -bx.length[2] } else if bz >= ncz as i32 { bx.length[2] } else { 0.0 };
                     let by = by.rem_euclid(ncy as i32) as usize;
                     let bz = bz.rem_euclid(ncz as i32) as usize;
-                    let r = cells.range((bx_ * ncy + by) * ncz + bz);
-                    if r.1 > r.0 {
-                        ranges[nr] = (r.0, r.1, wrap);
-                        nr += 1;
-                    }
+                    push_cell(sc, cells.range((bcx * ncy + by) * ncz + bz), [sx, sy, sz]);
                 }
-                let self_wrap = ncy < 5 || ncz < 5 || (cx == 0 && wraps_x_left);
-                for i in a0..a1 {
+                let na = a1 - a0;
+                let len = sc.nj.len();
+                for ia in 0..na {
+                    let i = a0 + ia;
+                    let start = if a_owned { ia + 1 } else { na };
+                    if nb + (len - start) > BATCH {
+                        flush(&ctx, sc, nb, acc, &mut overflow);
+                        nb = 0;
+                    }
                     let xi = x[i];
-                    // Phase 1: partners within rc, collected without a branch.
-                    let own = if a_owned { (i + 1, a1, self_wrap) } else { (0, 0, false) };
-                    let total: usize = (own.1 - own.0) + ranges[..nr].iter().map(|r| r.1 - r.0).sum::<usize>();
-                    cand.clear();
-                    cand.resize(total, 0);
-                    let mut n = 0;
-                    for &(b0, b1, wrap) in std::iter::once(&own).chain(ranges[..nr].iter()) {
-                        if wrap {
-                            for j in b0..b1 {
-                                let d = bx.min_image(&xi, &x[j]);
-                                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                                cand[n] = j as u32;
-                                n += (r2 < rc2) as usize;
-                            }
-                        } else {
-                            for j in b0..b1 {
-                                let xj = &x[j];
-                                let d = [xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2]];
-                                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                                cand[n] = j as u32;
-                                n += (r2 < rc2) as usize;
-                            }
-                        }
-                    }
-                    cand.truncate(n);
-                    // Phase 2: forces.
-                    let vi = vt[i];
-                    let idi = id[i];
-                    let row = sp[i] as usize * ns;
-                    let mut fi = [0i64; 3];
-                    for &j in cand.iter() {
-                        let j = j as usize;
-                        let k = row + sp[j] as usize;
-                        if tables.skip[k] {
-                            continue;
-                        }
-                        let d = bx.min_image(&xi, &x[j]);
-                        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                        let vj = vt[j];
-                        let dv = [vi[0] - vj[0], vi[1] - vj[1], vi[2] - vj[2]];
-                        let idj = id[j];
-                        // The value depends only on the unordered pair: d.dv, r2 and the
-                        // noise (keyed on min/max id) are unchanged under i <-> j.
-                        let args = PairArgs {
-                            r2,
-                            dr: &d,
-                            dv: &dv,
-                            a_ij: tables.a_ij[k],
-                            id_lo: idi.min(idj),
-                            id_hi: idi.max(idj),
-                        };
-                        let s_ = force.f_over_r(&args);
-                        let f = [s_ * d[0], s_ * d[1], s_ * d[2]];
-                        if !(f[0].abs() < FORCE_LIMIT && f[1].abs() < FORCE_LIMIT && f[2].abs() < FORCE_LIMIT) {
-                            let worst = if f.iter().any(|v| !v.is_finite()) {
-                                f64::NAN
-                            } else {
-                                f.iter().fold(0.0f64, |m, v| m.max(v.abs()))
-                            };
-                            overflow.get_or_insert(Overflow { id_a: idi, id_b: idj, value: worst });
-                            continue;
-                        }
-                        let q = [
-                            (f[0] * FORCE_SCALE) as i64,
-                            (f[1] * FORCE_SCALE) as i64,
-                            (f[2] * FORCE_SCALE) as i64,
-                        ];
-                        fi[0] += q[0];
-                        fi[1] += q[1];
-                        fi[2] += q[2];
-                        if j < n_local {
-                            let aj = &mut acc[j];
-                            aj[0] -= q[0];
-                            aj[1] -= q[1];
-                            aj[2] -= q[2];
-                        }
-                    }
-                    if a_owned {
-                        let ai = &mut acc[i];
-                        ai[0] += fi[0];
-                        ai[1] += fi[1];
-                        ai[2] += fi[2];
+                    let (nx, ny, nz, nj) = (&sc.nx[..len], &sc.ny[..len], &sc.nz[..len], &sc.nj[..len]);
+                    let (bi, bj) = (&mut sc.bi[..], &mut sc.bj[..]);
+                    for k in start..len {
+                        let (ddx, ddy, ddz) = (xi[0] - nx[k], xi[1] - ny[k], xi[2] - nz[k]);
+                        let r2 = ddx * ddx + ddy * ddy + ddz * ddz;
+                        bi[nb] = i as u32;
+                        bj[nb] = nj[k];
+                        nb += (r2 < loose) as usize;
                     }
                 }
             }
         }
     }
+    flush(&ctx, sc, nb, acc, &mut overflow);
     overflow
+}
+
+/// Exact cut-off, force evaluation and fixed-point accumulation of `nb` pre-selected pairs.
+#[inline(always)]
+fn flush<F: PairForce>(c: &Ctx<F>, sc: &mut PairScratch, nb: usize, acc: &mut [[i64; 3]], overflow: &mut Option<Overflow>) {
+    let p = c.p;
+    let (x, vt, id, sp) = (&p.x[..], &p.vt[..], &p.id[..], &p.species[..]);
+    let ns = c.tables.n_species;
+    let mut m = 0;
+    for k in 0..nb {
+        let (i, j) = (sc.bi[k] as usize, sc.bj[k] as usize);
+        let d = c.bx.min_image(&x[i], &x[j]);
+        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let t = sp[i] as usize * ns + sp[j] as usize;
+        let keep = r2 < c.rc2 && !c.tables.skip[t];
+        let (vi, vj) = (&vt[i], &vt[j]);
+        // d.dv is symmetric under i <-> j, like r2 and the noise key (min/max id).
+        let dd = d[0] * (vi[0] - vj[0]) + d[1] * (vi[1] - vj[1]) + d[2] * (vi[2] - vj[2]);
+        sc.bi[m] = i as u32;
+        sc.bj[m] = j as u32;
+        sc.d[m] = d;
+        sc.r2[m] = r2;
+        sc.dd[m] = dd;
+        sc.a[m] = c.tables.a_ij[t];
+        sc.lo[m] = id[i].min(id[j]);
+        sc.hi[m] = id[i].max(id[j]);
+        m += keep as usize;
+    }
+    let batch = PairBatch { r2: &sc.r2[..m], dr_dv: &sc.dd[..m], a_ij: &sc.a[..m], id_lo: &sc.lo[..m], id_hi: &sc.hi[..m] };
+    c.force.f_over_r_batch(&batch, &mut sc.noise[..m], &mut sc.out[..m]);
+    let n_local = p.n_local;
+    for k in 0..m {
+        let (i, j) = (sc.bi[k] as usize, sc.bj[k] as usize);
+        let s = sc.out[k];
+        let d = sc.d[k];
+        let f = [s * d[0], s * d[1], s * d[2]];
+        if !(f[0].abs() < FORCE_LIMIT && f[1].abs() < FORCE_LIMIT && f[2].abs() < FORCE_LIMIT) {
+            let worst = if f.iter().any(|v| !v.is_finite()) { f64::NAN } else { f.iter().fold(0.0f64, |a, v| a.max(v.abs())) };
+            overflow.get_or_insert(Overflow { id_a: id[i], id_b: id[j], value: worst });
+            continue;
+        }
+        let q = [(f[0] * FORCE_SCALE) as i64, (f[1] * FORCE_SCALE) as i64, (f[2] * FORCE_SCALE) as i64];
+        if i < n_local {
+            let a = &mut acc[i];
+            a[0] += q[0];
+            a[1] += q[1];
+            a[2] += q[2];
+        }
+        if j < n_local {
+            let a = &mut acc[j];
+            a[0] -= q[0];
+            a[1] -= q[1];
+            a[2] -= q[2];
+        }
+    }
 }
