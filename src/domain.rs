@@ -89,8 +89,13 @@ impl Decomposition {
         (length_x / rc).floor() as usize
     }
 
-    pub fn new(bx: &SimBox, rc: f64, rank: usize, nranks: usize) -> Self {
-        let ncx_global = Self::max_ranks(bx.length[0], rc).max(1);
+    /// `cell_min` is the smallest allowed cell width (rc + Verlet skin). The column count
+    /// is rounded down to a multiple of the rank count when that keeps at least one column
+    /// per rank, so that slabs hold equal work.
+    pub fn new(bx: &SimBox, cell_min: f64, rank: usize, nranks: usize) -> Self {
+        let rc = cell_min;
+        let most = Self::max_ranks(bx.length[0], rc).max(1);
+        let ncx_global = if most >= nranks { most / nranks * nranks } else { most };
         let ncy = (bx.length[1] / rc).floor() as usize;
         let ncz = (bx.length[2] / rc).floor() as usize;
         let col_start: Vec<usize> = (0..=nranks).map(|r| r * ncx_global / nranks).collect();
@@ -194,8 +199,8 @@ mod tests {
         for p in 1..=10 {
             let d = Decomposition::new(&b, 1.0, 0, p);
             let total: usize = (0..p).map(|r| d.columns_of(r)).sum();
-            assert_eq!(total, 10);
-            for c in 0..10 {
+            assert_eq!(total, 10 / p * p);
+            for c in 0..total {
                 let r = d.owner_of_column(c);
                 let dr = Decomposition::new(&b, 1.0, r, p);
                 assert!(c >= dr.col0 && c < dr.col0 + dr.ncx);

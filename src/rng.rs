@@ -38,7 +38,7 @@ fn philox_round(x: [u32; 4], k: [u32; 2]) -> [u32; 4] {
 ///
 /// Round: (x0,x1,x2,x3) -> (hi(M1*x2)^x1^k0, lo(M1*x2), hi(M0*x0)^x3^k1, lo(M0*x0));
 /// key bumped by (W0,W1) between rounds. Checked against Random123 `kat_vectors`.
-#[inline]
+#[inline(always)]
 pub fn philox4x32_10(ctr: [u32; 4], key: [u32; 2]) -> [u32; 4] {
     let mut x = ctr;
     let mut k = key;

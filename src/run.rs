@@ -105,7 +105,8 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
 
     // ---- set-up ----------------------------------------------------------------------
     let bx = SimBox::new(scene.box_length);
-    let dec = Decomposition::new(&bx, scene.rc, t.rank(), t.size());
+    let skin = verlet_skin(&scene, t.size());
+    let dec = Decomposition::new(&bx, scene.rc + skin, t.rank(), t.size());
     let species = SpeciesTable {
         mass: scene.species.iter().map(|s| s.mass).collect(),
         inv_mass: scene.species.iter().map(|s| 1.0 / s.mass).collect(),
@@ -194,7 +195,7 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
         }
     }
     let total_steps = scene.run.steps;
-    let mut engine = Engine::new(bx, dec.clone(), scene.rc, p, species, &a, pair, body, scene.run.dt, scene.run.lambda);
+    let mut engine = Engine::new(bx, dec.clone(), scene.rc, p, species, &a, pair, body, scene.run.dt, scene.run.lambda, skin);
     engine.step = start_step;
 
     // ---- output file: rank 0 creates it, every rank learns whether that worked --------
@@ -301,6 +302,15 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
         print_results(&scene, &observer, &heads, wall, n_free);
     }
     Ok(Summary { headlines: heads, wall_seconds: wall, interrupted })
+}
+
+/// The Verlet skin: `run.skin`, shrunk where the box or the slabs are too narrow for cells
+/// of rc + skin (three per side in y and z, one column per rank in x). It changes only the
+/// speed, never the trajectory.
+fn verlet_skin(scene: &Scene, ranks: usize) -> f64 {
+    let l = scene.box_length;
+    let room = (l[0] / ranks as f64).min(l[1] / 3.0).min(l[2] / 3.0) - scene.rc;
+    (scene.run.skin.min(room) * 0.999).max(0.0)
 }
 
 fn observe_spec(scene: &Scene, n_free: usize, body_forces: bool) -> ObserveSpec {
@@ -611,12 +621,13 @@ fn print_startup(scene: &Scene, e: &Engine, ob: &Observer, counts: &[f64], start
     let cols: Vec<String> = (0..d.nranks).map(|r| d.columns_of(r).to_string()).collect();
     let parts: Vec<String> = counts.iter().map(|c| format!("{c}")).collect();
     println!(
-        "  decomposition: {} rank(s), slabs along x of {} columns ({} per rank), cells {}x{} in y,z",
+        "  decomposition: {} rank(s), slabs along x of {} columns ({} per rank), cells {}x{} in y,z, Verlet skin {:.3}",
         d.nranks,
         d.ncx_global,
         cols.join("/"),
         d.ncy,
-        d.ncz
+        d.ncz,
+        e.skin()
     );
     println!("  particles per rank: {}", parts.join(" "));
 }

@@ -4,14 +4,21 @@
 //! Each call of [`Engine::step`] advances t -> t + dt:
 //! 1. **integrate, first half**: x += dt v + dt^2/2 f/m; v~ = v + lambda dt f/m; v += dt/2 f/m;
 //! 2. **wrap** positions into the box, counting images;
-//! 3. **exchange**: particles whose column belongs to a neighbour migrate;
-//! 4. **sort** owned particles by cell (contiguous cells, contiguous halo columns);
-//! 5. **borders**: first/last owned column -> neighbours' ghosts (id, species, x);
-//! 6. **forward** v~ to the ghosts, only when the pair force needs velocities;
-//! 7. **forces**: pair loop (owner-computes, fixed point) + body forces;
-//! 8. **integrate, second half**: v += dt/2 f/m.
+//! 3. **decide** (one max-reduction) whether any particle moved more than skin/2 since the
+//!    neighbour list was built; if so, **rebuild**:
+//!    a. **exchange**: particles whose column belongs to a neighbour migrate;
+//!    b. **sort** owned particles by cell (contiguous cells, contiguous halo columns);
+//!    c. **borders**: first/last owned column -> neighbours' ghosts (id, species, x);
+//!    d. **forward** v~ to the ghosts (only when the pair force needs velocities);
+//!    e. cell list and half neighbour list within rc + skin;
 //!
-//! No reverse communication exists: a pair with a ghost is computed on both ranks.
+//!    otherwise **forward** x (and v~) to the existing ghosts;
+//! 4. **forces**: neighbour-list pair loop (owner-computes, fixed point) + body forces;
+//! 5. **integrate, second half**: v += dt/2 f/m.
+//!
+//! No reverse communication exists: a pair with a ghost is computed on both ranks. When the
+//! list is rebuilt changes no bit of the trajectory: every pair within rc is in any valid
+//! list, and each pair's force does not depend on where or when it is found.
 //! Observables, status checks and output are the driver's business (`run.rs`), after step 8.
 
 use crate::comm::halo::{Halo, LostParticle};
@@ -21,7 +28,7 @@ use crate::particles::{Particles, SortScratch};
 use crate::physics::external::BodyForces;
 use crate::physics::integrator::{Integrator, ModifiedVerlet};
 use crate::physics::pair::{Conservative, Dpd, Linear, PairForce, Power, QuarterPower};
-use crate::physics::pair_loop::{accumulate, CellList, Overflow, PairScratch, PairTables, FORCE_SCALE};
+use crate::physics::pair_loop::{accumulate, CellList, NeighborList, Overflow, PairScratch, PairTables, FORCE_SCALE};
 use crate::rng::PairRng;
 
 /// The pair force of a scene, chosen once so the loop is monomorphic.
@@ -91,6 +98,12 @@ pub struct Engine {
     scratch: SortScratch,
     acc: Vec<[i64; 3]>,
     pair_scratch: PairScratch,
+    /// Verlet skin; the decomposition's cells are at least rc + skin wide.
+    skin: f64,
+    nlist: NeighborList,
+    x_built: Vec<[f64; 3]>,
+    built: bool,
+    pub rebuilds: u64,
     pub fault: Option<Fault>,
 }
 
@@ -107,6 +120,7 @@ impl Engine {
         body: BodyForces,
         dt: f64,
         lambda: f64,
+        skin: f64,
     ) -> Self {
         let tables = PairTables::new(a, &species.frozen);
         Engine {
@@ -126,6 +140,11 @@ impl Engine {
             scratch: SortScratch::default(),
             acc: Vec::new(),
             pair_scratch: PairScratch::default(),
+            skin,
+            nlist: NeighborList::default(),
+            x_built: Vec::new(),
+            built: false,
+            rebuilds: 0,
             fault: None,
         }
     }
@@ -148,6 +167,10 @@ impl Engine {
         }
     }
 
+    pub fn skin(&self) -> f64 {
+        self.skin
+    }
+
     pub fn describe_pair(&self) -> String {
         self.pair.describe()
     }
@@ -156,25 +179,9 @@ impl Engine {
         self.body.is_active()
     }
 
-    /// Steps 3-7: migrate, sort, halo, forces. Also used once before the first step.
+    /// Rebuild (step 3a-e) and forces: used before the first step, and by tests.
     pub fn refresh_forces(&mut self, t: &dyn Transport) {
-        self.p.clear_ghosts();
-        if let Some(lost) = self.halo.exchange(t, &mut self.p, &self.dec) {
-            self.fault.get_or_insert(Fault::Lost(lost));
-        }
-        self.sort_owned();
-        let (first, last) = (self.cells_column(1), self.cells_column(self.dec.ncx));
-        self.halo.borders(t, &mut self.p, first, last);
-        if self.pair.needs_velocity() {
-            self.halo.forward(t, &mut self.p.vt);
-        }
-        self.cells.build(
-            &self.dec,
-            &self.p,
-            &self.scratch.cell_of,
-            self.halo.ghosts_left,
-            self.halo.ghosts_right,
-        );
+        self.rebuild(t);
         self.compute_forces();
     }
 
@@ -185,12 +192,53 @@ impl Engine {
             self.bx.wrap(&mut self.p.x[i], &mut self.p.image[i]);
         }
         self.step += 1;
-        self.refresh_forces(t);
+        if self.list_expired(t) {
+            self.rebuild(t);
+        } else {
+            let vt = if self.pair.needs_velocity() { Some(&mut self.p.vt[..]) } else { None };
+            self.halo.forward(t, &mut self.p.x, vt);
+        }
+        self.compute_forces();
         self.integrator.second_half(&mut self.p, &self.species.inv_mass, &self.species.frozen);
         self.check_finite();
     }
 
-    #[inline(never)]
+    /// True on every rank when any owned particle anywhere moved more than skin/2.
+    fn list_expired(&self, t: &dyn Transport) -> bool {
+        let mut flag = [!self.built as i64];
+        if self.built {
+            let lim = 0.25 * self.skin * self.skin;
+            for (x, x0) in self.p.x[..self.p.n_local].iter().zip(&self.x_built) {
+                let d = self.bx.min_image(x, x0);
+                if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] >= lim {
+                    flag[0] = 1;
+                    break;
+                }
+            }
+        }
+        t.max_i64(&mut flag);
+        flag[0] != 0
+    }
+
+    fn rebuild(&mut self, t: &dyn Transport) {
+        self.p.clear_ghosts();
+        if let Some(lost) = self.halo.exchange(t, &mut self.p, &self.dec) {
+            self.fault.get_or_insert(Fault::Lost(lost));
+        }
+        self.sort_owned();
+        let (first, last) = (self.cells_column(1), self.cells_column(self.dec.ncx));
+        self.halo.borders(t, &mut self.p, first, last);
+        if self.pair.needs_velocity() {
+            self.halo.forward(t, &mut self.p.vt, None);
+        }
+        self.cells.build(&self.dec, &self.p, &self.scratch.cell_of, self.halo.ghosts_left, self.halo.ghosts_right);
+        self.nlist.build(&self.cells, &self.bx, self.rc + self.skin, &self.p, &mut self.pair_scratch);
+        self.x_built.clear();
+        self.x_built.extend_from_slice(&self.p.x[..self.p.n_local]);
+        self.built = true;
+        self.rebuilds += 1;
+    }
+
     fn sort_owned(&mut self) {
         let n = self.p.n_local;
         self.scratch.cell_of.clear();
@@ -223,7 +271,7 @@ impl Engine {
         self.acc.clear();
         self.acc.resize(n, [0; 3]);
         self.pair.set_step(self.step);
-        let (cells, bx, rc, tables, p, acc) = (&self.cells, &self.bx, self.rc, &self.tables, &self.p, &mut self.acc[..]);
+        let (cells, bx, rc, tables, p, acc) = (&self.nlist, &self.bx, self.rc, &self.tables, &self.p, &mut self.acc[..]);
         let sc = &mut self.pair_scratch;
         let overflow = match &self.pair {
             PairKind::Conservative(f) => accumulate(f, cells, bx, rc, tables, p, acc, sc),
@@ -285,7 +333,8 @@ mod tests {
 
     fn engine(l: [f64; 3], n: usize, k: f64) -> Engine {
         let bx = SimBox::new(l);
-        let dec = Decomposition::new(&bx, 1.0, 0, 1);
+        let skin = (l.iter().cloned().fold(f64::INFINITY, f64::min) / 3.0 - 1.0).clamp(0.0, 0.3) * 0.999;
+        let dec = Decomposition::new(&bx, 1.0 + skin, 0, 1);
         let mut p = Particles::with_capacity(n, 0);
         for q in initial_state(&[], n, &bx, 1.0, &[1.0], &[false], 3) {
             p.push_local(q.id, 0, NO_BODY, q.x, q.v, q.v, [0.0; 3], [0; 3], &[]);
@@ -293,7 +342,7 @@ mod tests {
         let species = SpeciesTable { mass: vec![1.0], inv_mass: vec![1.0], frozen: vec![false] };
         let pair = Engine::make_pair("dpd", 4.5, k, 1.0, 0.01, 1.0, 9, false);
         let body = BodyForces::new(vec![[0.0; 3]], &[false], None);
-        Engine::new(bx, dec, 1.0, p, species, &[25.0], pair, body, 0.01, 0.65)
+        Engine::new(bx, dec, 1.0, p, species, &[25.0], pair, body, 0.01, 0.65, skin)
     }
 
     /// The cell/ghost pair loop gives exactly the fixed-point forces of an all-pairs loop.

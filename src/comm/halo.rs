@@ -2,7 +2,8 @@
 //! - **exchange**: owned particles whose column now belongs to a neighbour move there;
 //! - **borders**: each rank sends its first and last owned column to its neighbours, which
 //!   append them as ghosts (left ghosts, then right ghosts); send ranges are remembered;
-//! - **forward**: refresh a per-particle field (v~ for DPD) of the ghosts from their owners.
+//! - **forward**: refresh ghost positions (and v~ for DPD) from their owners, every step
+//!   between neighbour-list builds.
 //!
 //! Messages are flat `f64` words; integers travel as exact small values or raw bits.
 
@@ -109,22 +110,29 @@ impl Halo {
         self.ghosts_right = (b, p.n_total());
     }
 
-    /// Copies `field` of the sent owned particles into their ghost copies.
-    pub fn forward(&mut self, t: &dyn Transport, field: &mut [[f64; 3]]) {
+    /// Copies per-particle fields (x, and v~ when given) of the sent owned particles into
+    /// their ghost copies, in one message each way.
+    pub fn forward(&mut self, t: &dyn Transport, a: &mut [[f64; 3]], mut b: Option<&mut [[f64; 3]]>) {
+        let w = if b.is_some() { 6 } else { 3 };
         self.send_left.clear();
         self.send_right.clear();
-        for v in &field[self.sent_left.0..self.sent_left.1] {
-            self.send_left.extend_from_slice(v);
-        }
-        for v in &field[self.sent_right.0..self.sent_right.1] {
-            self.send_right.extend_from_slice(v);
+        for (buf, range) in [(&mut self.send_left, self.sent_left), (&mut self.send_right, self.sent_right)] {
+            for i in range.0..range.1 {
+                buf.extend_from_slice(&a[i]);
+                if let Some(b) = b.as_deref() {
+                    buf.extend_from_slice(&b[i]);
+                }
+            }
         }
         t.shift(&self.send_left, &self.send_right, &mut self.recv_left, &mut self.recv_right);
-        for (dst, src) in field[self.ghosts_left.0..self.ghosts_left.1].iter_mut().zip(self.recv_left.chunks_exact(3)) {
-            *dst = [src[0], src[1], src[2]];
-        }
-        for (dst, src) in field[self.ghosts_right.0..self.ghosts_right.1].iter_mut().zip(self.recv_right.chunks_exact(3)) {
-            *dst = [src[0], src[1], src[2]];
+        for (buf, range) in [(&self.recv_left, self.ghosts_left), (&self.recv_right, self.ghosts_right)] {
+            for (k, r) in buf.chunks_exact(w).enumerate() {
+                let i = range.0 + k;
+                a[i] = [r[0], r[1], r[2]];
+                if let Some(b) = b.as_deref_mut() {
+                    b[i] = [r[3], r[4], r[5]];
+                }
+            }
         }
     }
 }

@@ -49,6 +49,8 @@ pub struct Run {
     pub steps: u64,
     pub equilibrate: u64,
     pub seed: u64,
+    /// Verlet skin (speed only; trajectories do not depend on it).
+    pub skin: f64,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -284,6 +286,7 @@ fn read_scene(r: &mut Reader) -> Result<Scene, InputError> {
         steps: r.u64("run.steps", None)?,
         equilibrate: r.u64("run.equilibrate", Some(0))?,
         seed: r.u64("run.seed", Some(1))?,
+        skin: r.non_negative("run.skin", Some(0.3))?,
     };
     if run.steps >= (1u64 << 48) {
         return Err(r.err("run.steps", &run.steps.to_string(), "must be below 2^48"));

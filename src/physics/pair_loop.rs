@@ -184,29 +184,116 @@ impl PairScratch {
     }
 }
 
-/// Everything a batch flush reads.
-struct Ctx<'a, F: PairForce> {
-    force: &'a F,
-    bx: &'a SimBox,
-    rc2: f64,
-    tables: &'a PairTables,
-    p: &'a Particles,
+/// Half neighbour list (Verlet list): for each particle the partners within rc + skin at
+/// the last build, each unordered pair once. Valid until some particle has moved skin/2.
+#[derive(Default)]
+pub struct NeighborList {
+    row_begin: Vec<u32>,
+    row_end: Vec<u32>,
+    j: Vec<u32>,
+}
+
+impl NeighborList {
+    pub fn n_pairs(&self) -> usize {
+        self.j.len()
+    }
+
+    /// Builds the list from the cell list (cells at least `r_list` wide).
+    ///
+    /// Per cell, the members of the cell and its half shell are copied into one contiguous
+    /// buffer, shifted across periodic boundaries, and each particle of the cell is tested
+    /// against it without branches. Shifted coordinates can differ from the minimum image
+    /// in the last bit, so the test is slightly loose; the force pass applies the exact rc.
+    #[inline(never)]
+    pub fn build(&mut self, cells: &CellList, bx: &SimBox, r_list: f64, p: &Particles, sc: &mut PairScratch) {
+        let n = p.n_total();
+        self.row_begin.clear();
+        self.row_begin.resize(n, 0);
+        self.row_end.clear();
+        self.row_end.resize(n, 0);
+        self.j.clear();
+        let loose = (r_list * (1.0 + 1e-9)).powi(2);
+        let (ncx_ext, ncy, ncz) = (cells.ncx_ext, cells.ncy, cells.ncz);
+        let x = &p.x[..];
+        for cx in 0..ncx_ext - 1 {
+            // Column ncx + 1 (right ghosts) has no owned cell in its half shell.
+            let a_owned = cx >= 1;
+            for cy in 0..ncy {
+                for cz in 0..ncz {
+                    let ca = (cx * ncy + cy) * ncz + cz;
+                    let (a0, a1) = cells.range(ca);
+                    if a0 == a1 {
+                        continue;
+                    }
+                    sc.nx.clear();
+                    sc.ny.clear();
+                    sc.nz.clear();
+                    sc.nj.clear();
+                    let push_cell = |sc: &mut PairScratch, (b0, b1): (usize, usize), s: [f64; 3]| {
+                        for j in b0..b1 {
+                            sc.nx.push(x[j][0] + s[0]);
+                            sc.ny.push(x[j][1] + s[1]);
+                            sc.nz.push(x[j][2] + s[2]);
+                            sc.nj.push(j as u32);
+                        }
+                    };
+                    push_cell(sc, (a0, a1), [0.0; 3]);
+                    for &(dx, dy, dz) in HALF_SHELL.iter() {
+                        if !a_owned && dx == 0 {
+                            continue;
+                        }
+                        let bcx = cx + dx as usize;
+                        let (by, bz) = (cy as i32 + dy, cz as i32 + dz);
+                        let sx = if (cx == 0 && cells.ghost_left_wraps) || (bcx == ncx_ext - 1 && cells.ghost_right_wraps) {
+                            bx.length[0]
+                        } else {
+                            0.0
+                        };
+                        let sy = if by < 0 { -bx.length[1] } else if by >= ncy as i32 { bx.length[1] } else { 0.0 };
+                        let sz = if bz < 0 { -bx.length[2] } else if bz >= ncz as i32 { bx.length[2] } else { 0.0 };
+                        let by = by.rem_euclid(ncy as i32) as usize;
+                        let bz = bz.rem_euclid(ncz as i32) as usize;
+                        push_cell(sc, cells.range((bcx * ncy + by) * ncz + bz), [sx, sy, sz]);
+                    }
+                    let na = a1 - a0;
+                    let len = sc.nj.len();
+                    for ia in 0..na {
+                        let i = a0 + ia;
+                        let k0 = if a_owned { ia + 1 } else { na };
+                        let at = self.j.len();
+                        self.j.resize(at + (len - k0), 0);
+                        let xi = x[i];
+                        let (nx, ny, nz, nj) = (&sc.nx[..len], &sc.ny[..len], &sc.nz[..len], &sc.nj[..len]);
+                        let out = &mut self.j[at..];
+                        let mut m = 0;
+                        for k in k0..len {
+                            let (ddx, ddy, ddz) = (xi[0] - nx[k], xi[1] - ny[k], xi[2] - nz[k]);
+                            let r2 = ddx * ddx + ddy * ddy + ddz * ddz;
+                            out[m] = nj[k];
+                            m += (r2 < loose) as usize;
+                        }
+                        self.j.truncate(at + m);
+                        self.row_begin[i] = at as u32;
+                        self.row_end[i] = (at + m) as u32;
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// Adds every pair force within `rc` on owned particles into `acc` (fixed point, length
-/// `n_local`). Returns the first out-of-range pair, if any (that pair is not added).
+/// `n_local`), walking the neighbour list. Returns the first out-of-range pair, if any (that
+/// pair is not added).
 ///
-/// Per cell, the members of the cell and its half shell are copied into one contiguous
-/// buffer, shifted across periodic boundaries, and each particle of the cell is tested
-/// against it without branches (a slightly loose cut-off: this pass only pre-selects).
-/// Pre-selected pairs go into a batch; the batch recomputes each separation with the
-/// minimum-image rule, applies the exact cut-off, evaluates the forces in one loop (so the
-/// generator can be vectorised) and adds them in fixed point.
+/// Pairs within rc go into a batch (separation by the minimum-image rule, exact cut-off);
+/// the batch evaluates its forces in one loop, so the generator can be vectorised, and
+/// adds them in fixed point.
 #[inline(never)]
 #[allow(clippy::too_many_arguments)]
 pub fn accumulate<F: PairForce>(
     force: &F,
-    cells: &CellList,
+    list: &NeighborList,
     bx: &SimBox,
     rc: f64,
     tables: &PairTables,
@@ -215,107 +302,64 @@ pub fn accumulate<F: PairForce>(
     sc: &mut PairScratch,
 ) -> Option<Overflow> {
     sc.ensure();
-    let ctx = Ctx { force, bx, rc2: rc * rc, tables, p };
-    let loose = (rc * (1.0 + 1e-9)) * (rc * (1.0 + 1e-9));
-    let (ncx_ext, ncy, ncz) = (cells.ncx_ext, cells.ncy, cells.ncz);
-    let x = &p.x[..];
+    let rc2 = rc * rc;
+    let (x, vt, id, sp) = (&p.x[..], &p.vt[..], &p.id[..], &p.species[..]);
+    let ns = tables.n_species;
     let mut overflow = None;
-    let mut nb = 0usize;
-    for cx in 0..ncx_ext - 1 {
-        // Column ncx + 1 (right ghosts) has no owned cell in its half shell.
-        let a_owned = cx >= 1;
-        for cy in 0..ncy {
-            for cz in 0..ncz {
-                let ca = (cx * ncy + cy) * ncz + cz;
-                let (a0, a1) = cells.range(ca);
-                if a0 == a1 {
-                    continue;
-                }
-                sc.nx.clear();
-                sc.ny.clear();
-                sc.nz.clear();
-                sc.nj.clear();
-                let push_cell = |sc: &mut PairScratch, (b0, b1): (usize, usize), s: [f64; 3]| {
-                    for j in b0..b1 {
-                        sc.nx.push(x[j][0] + s[0]);
-                        sc.ny.push(x[j][1] + s[1]);
-                        sc.nz.push(x[j][2] + s[2]);
-                        sc.nj.push(j as u32);
-                    }
-                };
-                push_cell(sc, (a0, a1), [0.0; 3]);
-                for &(dx, dy, dz) in HALF_SHELL.iter() {
-                    if !a_owned && dx == 0 {
-                        continue;
-                    }
-                    let bcx = cx + dx as usize;
-                    let (by, bz) = (cy as i32 + dy, cz as i32 + dz);
-                    let sx = if (cx == 0 && cells.ghost_left_wraps) || (bcx == ncx_ext - 1 && cells.ghost_right_wraps) {
-                        bx.length[0]
-                    } else {
-                        0.0
-                    };
-                    let sy = if by < 0 { -bx.length[1] } else if by >= ncy as i32 { bx.length[1] } else { 0.0 };
-                    let sz = if bz < 0 { -bx.length[2] } else if bz >= ncz as i32 { bx.length[2] } else { 0.0 };
-                    let by = by.rem_euclid(ncy as i32) as usize;
-                    let bz = bz.rem_euclid(ncz as i32) as usize;
-                    push_cell(sc, cells.range((bcx * ncy + by) * ncz + bz), [sx, sy, sz]);
-                }
-                let na = a1 - a0;
-                let len = sc.nj.len();
-                for ia in 0..na {
-                    let i = a0 + ia;
-                    let start = if a_owned { ia + 1 } else { na };
-                    if nb + (len - start) > BATCH {
-                        flush(&ctx, sc, nb, acc, &mut overflow);
-                        nb = 0;
-                    }
-                    let xi = x[i];
-                    let (nx, ny, nz, nj) = (&sc.nx[..len], &sc.ny[..len], &sc.nz[..len], &sc.nj[..len]);
-                    let (bi, bj) = (&mut sc.bi[..], &mut sc.bj[..]);
-                    for k in start..len {
-                        let (ddx, ddy, ddz) = (xi[0] - nx[k], xi[1] - ny[k], xi[2] - nz[k]);
-                        let r2 = ddx * ddx + ddy * ddy + ddz * ddz;
-                        bi[nb] = i as u32;
-                        bj[nb] = nj[k];
-                        nb += (r2 < loose) as usize;
-                    }
-                }
+    let mut m = 0usize;
+    for i in 0..p.n_total() {
+        let (b, e) = (list.row_begin[i] as usize, list.row_end[i] as usize);
+        if b == e {
+            continue;
+        }
+        if m + (e - b) > BATCH {
+            flush(force, sc, m, p, acc, &mut overflow);
+            m = 0;
+        }
+        let (xi, vi, idi) = (x[i], vt[i], id[i]);
+        // Stage A: partners within rc, kept without a branch.
+        let row = &list.j[b..e];
+        let cj = &mut sc.nj;
+        cj.clear();
+        cj.resize(row.len(), 0);
+        let mut mc = 0;
+        for &j in row {
+            let d = bx.min_image(&xi, &x[j as usize]);
+            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            cj[mc] = j;
+            mc += (r2 < rc2) as usize;
+        }
+        // Stage B: the batch entries of those.
+        let srow = sp[i] as usize * ns;
+        for &j in &cj[..mc] {
+            let j = j as usize;
+            let t = srow + sp[j] as usize;
+            if tables.skip[t] {
+                continue;
             }
+            let d = bx.min_image(&xi, &x[j]);
+            let vj = &vt[j];
+            // d.dv is symmetric under i <-> j, like r2 and the noise key (min/max id).
+            sc.dd[m] = d[0] * (vi[0] - vj[0]) + d[1] * (vi[1] - vj[1]) + d[2] * (vi[2] - vj[2]);
+            sc.r2[m] = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            sc.d[m] = d;
+            sc.bi[m] = i as u32;
+            sc.bj[m] = j as u32;
+            sc.a[m] = tables.a_ij[t];
+            sc.lo[m] = idi.min(id[j]);
+            sc.hi[m] = idi.max(id[j]);
+            m += 1;
         }
     }
-    flush(&ctx, sc, nb, acc, &mut overflow);
+    flush(force, sc, m, p, acc, &mut overflow);
     overflow
 }
 
-/// Exact cut-off, force evaluation and fixed-point accumulation of `nb` pre-selected pairs.
+/// Force evaluation and fixed-point accumulation of `m` batched pairs.
 #[inline(always)]
-fn flush<F: PairForce>(c: &Ctx<F>, sc: &mut PairScratch, nb: usize, acc: &mut [[i64; 3]], overflow: &mut Option<Overflow>) {
-    let p = c.p;
-    let (x, vt, id, sp) = (&p.x[..], &p.vt[..], &p.id[..], &p.species[..]);
-    let ns = c.tables.n_species;
-    let mut m = 0;
-    for k in 0..nb {
-        let (i, j) = (sc.bi[k] as usize, sc.bj[k] as usize);
-        let d = c.bx.min_image(&x[i], &x[j]);
-        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-        let t = sp[i] as usize * ns + sp[j] as usize;
-        let keep = r2 < c.rc2 && !c.tables.skip[t];
-        let (vi, vj) = (&vt[i], &vt[j]);
-        // d.dv is symmetric under i <-> j, like r2 and the noise key (min/max id).
-        let dd = d[0] * (vi[0] - vj[0]) + d[1] * (vi[1] - vj[1]) + d[2] * (vi[2] - vj[2]);
-        sc.bi[m] = i as u32;
-        sc.bj[m] = j as u32;
-        sc.d[m] = d;
-        sc.r2[m] = r2;
-        sc.dd[m] = dd;
-        sc.a[m] = c.tables.a_ij[t];
-        sc.lo[m] = id[i].min(id[j]);
-        sc.hi[m] = id[i].max(id[j]);
-        m += keep as usize;
-    }
+fn flush<F: PairForce>(force: &F, sc: &mut PairScratch, m: usize, p: &Particles, acc: &mut [[i64; 3]], overflow: &mut Option<Overflow>) {
     let batch = PairBatch { r2: &sc.r2[..m], dr_dv: &sc.dd[..m], a_ij: &sc.a[..m], id_lo: &sc.lo[..m], id_hi: &sc.hi[..m] };
-    c.force.f_over_r_batch(&batch, &mut sc.noise[..m], &mut sc.out[..m]);
+    force.f_over_r_batch(&batch, &mut sc.noise[..m], &mut sc.out[..m]);
     let n_local = p.n_local;
     for k in 0..m {
         let (i, j) = (sc.bi[k] as usize, sc.bj[k] as usize);
@@ -324,7 +368,7 @@ fn flush<F: PairForce>(c: &Ctx<F>, sc: &mut PairScratch, nb: usize, acc: &mut [[
         let f = [s * d[0], s * d[1], s * d[2]];
         if !(f[0].abs() < FORCE_LIMIT && f[1].abs() < FORCE_LIMIT && f[2].abs() < FORCE_LIMIT) {
             let worst = if f.iter().any(|v| !v.is_finite()) { f64::NAN } else { f.iter().fold(0.0f64, |a, v| a.max(v.abs())) };
-            overflow.get_or_insert(Overflow { id_a: id[i], id_b: id[j], value: worst });
+            overflow.get_or_insert(Overflow { id_a: p.id[i], id_b: p.id[j], value: worst });
             continue;
         }
         let q = [(f[0] * FORCE_SCALE) as i64, (f[1] * FORCE_SCALE) as i64, (f[2] * FORCE_SCALE) as i64];
