@@ -131,7 +131,7 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
     );
     let n_fluid = scene.n_fluid();
     let n_free = n_fluid + scene.particles.iter().filter(|p| !species.frozen[p.species]).count();
-    let spec = observe_spec(&scene, n_free, body.is_active());
+    let spec = observe_spec(&scene, n_free);
     let mut observer = Observer::new(spec, bx, n_free);
     let stride = observer.msd_stride();
     let mut p = Particles::with_capacity(n_free / t.size() * 2 + 64, stride);
@@ -149,7 +149,12 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
                 })
                 .collect();
             let zero = vec![0.0; stride];
-            for q in initial_state(&placed, n_fluid, &bx, scene.kt, &species.mass, &species.frozen, scene.run.seed) {
+            for mut q in initial_state(&placed, n_fluid, &bx, scene.kt, &species.mass, &species.frozen, scene.run.seed) {
+                if q.species == 0 {
+                    for k in 0..3 {
+                        q.v[k] += scene.initial_velocity[k];
+                    }
+                }
                 if dec.owner(&q.x) == t.rank() {
                     p.push_local(q.id, q.species, q.body, q.x, q.v, q.v, [0.0; 3], [0; 3], &zero);
                 }
@@ -232,6 +237,8 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
     let mut gathered = Vec::new();
     let mut status = [0i64; 2];
     let mut interrupted = false;
+    let mut history: Vec<(f64, f64, Vec<(&'static str, Estimate)>)> = Vec::new();
+    let mut last_history_samples = 0;
     let dt = scene.run.dt;
     let io = |r: Result<(), String>| r.map_err(Failure::Io);
 
@@ -271,13 +278,24 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
             break;
         }
         let printed = progress.tick(step, &|| headline_text(&observer), false);
-        if printed {
+        // Error against run time, at logarithmically spaced sample counts (16, 32, 64, ...).
+        let n = observer.samples;
+        let log_due = n >= 16 && n.is_power_of_two() && n != last_history_samples;
+        if t.rank() == 0 && log_due {
+            last_history_samples = n;
+            history.push((wall_offset + progress.elapsed(), step as f64 * dt, observer.headlines()));
             if let Some(out) = &out {
                 record_history(out, &observer, step, step as f64 * dt, wall_offset + progress.elapsed())?;
+            }
+        }
+        if printed {
+            if let Some(out) = &out {
                 io(out.flush())?;
             }
         }
     }
+    let loop_seconds = progress.elapsed();
+    let steps_done = engine.step - start_step;
 
     // ---- results ---------------------------------------------------------------------
     let wall = wall_offset + progress.elapsed();
@@ -295,11 +313,23 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
         record_history(out, &observer, step, step as f64 * dt, wall)?;
         write_curves(out, &observer)?;
         io(out.file.set_attr_i64("/parameters", "final_step", step as i64))?;
+        let rate = steps_done as f64 * (n_fluid + scene.particles.len()) as f64 / loop_seconds.max(1e-9);
+        io(out.file.set_attr_f64("/parameters", "particle_steps_per_second", rate))?;
         io(out.file.set_attr_str("/parameters", "status", if interrupted { "interrupted" } else { "completed" }))?;
         io(out.flush())?;
     }
     if t.rank() == 0 && !o.quiet {
         print_results(&scene, &observer, &heads, wall, n_free);
+        history.push((wall, engine.step as f64 * dt, heads.clone()));
+        print_history(&history);
+        let n_part = (n_fluid + scene.particles.len()) as f64;
+        println!(
+            "performance: {} steps in {loop_seconds:.2} s on {} rank(s): {:.3e} particle-steps/s, {} neighbour-list builds",
+            steps_done,
+            t.size(),
+            steps_done as f64 * n_part / loop_seconds.max(1e-9),
+            engine.rebuilds
+        );
     }
     Ok(Summary { headlines: heads, wall_seconds: wall, interrupted })
 }
@@ -313,9 +343,8 @@ fn verlet_skin(scene: &Scene, ranks: usize) -> f64 {
     (scene.run.skin.min(room) * 0.999).max(0.0)
 }
 
-fn observe_spec(scene: &Scene, n_free: usize, body_forces: bool) -> ObserveSpec {
+fn observe_spec(scene: &Scene, n_free: usize) -> ObserveSpec {
     let ob = &scene.observe;
-    let any_frozen = scene.species.iter().any(|s| s.frozen) && !scene.particles.is_empty();
     ObserveSpec {
         every: ob.every,
         first: scene.run.equilibrate,
@@ -333,7 +362,6 @@ fn observe_spec(scene: &Scene, n_free: usize, body_forces: bool) -> ObserveSpec 
         },
         msd: ob.msd.as_ref().map(|m| (m.window, m.origins, m.fit_from)),
         rdf: ob.rdf.as_ref().map(|r| (r.r_max, r.bins, r.every)),
-        momentum_conserved: !any_frozen && !body_forces,
     }
 }
 
@@ -510,6 +538,9 @@ fn write_checkpoint(
 }
 
 fn headline_text(ob: &Observer) -> String {
+    if ob.samples == 0 {
+        return "(equilibrating)".into();
+    }
     ob.headlines()
         .iter()
         .filter(|(n, _)| matches!(*n, "temperature" | "viscosity" | "diffusion" | "drag_x" | "streaming_velocity"))
@@ -632,6 +663,28 @@ fn print_startup(scene: &Scene, e: &Engine, ob: &Observer, counts: &[f64], start
     println!("  particles per rank: {}", parts.join(" "));
 }
 
+/// Error against wall-clock time for each headline number (relative error where the mean is
+/// not zero), so a user sees what a target precision costs.
+fn print_history(h: &[(f64, f64, Vec<(&'static str, Estimate)>)]) {
+    if h.len() < 2 {
+        return;
+    }
+    println!("error against run time (wall s, simulated t: stderr):");
+    let names: Vec<&str> = h.last().unwrap().2.iter().map(|(n, _)| *n).collect();
+    // At most six rows, spread over the run.
+    let pick: Vec<usize> = if h.len() <= 6 { (0..h.len()).collect() } else { (0..6).map(|k| k * (h.len() - 1) / 5).collect() };
+    for name in names {
+        let cells: Vec<String> = pick
+            .iter()
+            .filter_map(|&k| {
+                let (w, t, es) = &h[k];
+                es.iter().find(|(n, _)| *n == name).map(|(_, e)| format!("{w:.1} s/t={t:.0}: {:.2e}", e.stderr))
+            })
+            .collect();
+        println!("  {name:<20} {}", cells.join("  "));
+    }
+}
+
 fn print_results(scene: &Scene, ob: &Observer, heads: &[(&'static str, Estimate)], wall: f64, n_free: usize) {
     println!("results (mean +- standard error, n_eff; wall {wall:.1} s):");
     for (name, e) in heads {
@@ -647,8 +700,8 @@ fn print_results(scene: &Scene, ob: &Observer, heads: &[(&'static str, Estimate)
                 .sum::<f64>();
         let d = ob.drag[0].estimate();
         println!(
-            "  balance: drag_x + N_free f_x = {:.5} +- {:.5} (N_free f_x = {f_body:.5}, {n_free} free particles)",
-            d.mean + f_body,
+            "  balance: drag_x - N_free f_x = {:.5} +- {:.5} (N_free f_x = {f_body:.5}, {n_free} free particles)",
+            d.mean - f_body,
             d.stderr
         );
     }

@@ -112,6 +112,9 @@ pub struct Scene {
     pub bodies: Vec<String>,
     pub particles: Vec<Placed>,
     pub thermostat: Thermostat,
+    /// Added to every fluid particle's initial velocity (start a driven flow near its
+    /// steady state).
+    pub initial_velocity: [f64; 3],
     /// Reverse-Poiseuille forcing: +g x for z < Lz/2, -g x above, on free particles.
     pub reverse_poiseuille_g: Option<f64>,
     pub run: Run,
@@ -195,6 +198,7 @@ fn read_scene(r: &mut Reader) -> Result<Scene, InputError> {
         frozen: false,
         body_force: r.vec3("fluid.body_force", Some([0.0; 3]))?,
     };
+    let initial_velocity = r.vec3("fluid.initial_velocity", Some([0.0; 3]))?;
     let mut species = vec![fluid];
     for i in 0..r.array_len("species")? {
         let p = format!("species[{i}]");
@@ -392,6 +396,7 @@ fn read_scene(r: &mut Reader) -> Result<Scene, InputError> {
         species,
         bodies,
         particles,
+        initial_velocity,
         thermostat,
         reverse_poiseuille_g,
         run,

@@ -30,8 +30,6 @@ pub struct ObserveSpec {
     /// (window, origins, fit_from)
     pub msd: Option<(f64, usize, f64)>,
     pub rdf: Option<(f64, usize, u64)>,
-    /// Total momentum is conserved (no frozen particles, no body force): 3N - 3 dof.
-    pub momentum_conserved: bool,
 }
 
 /// Offsets into the reduction buffer.
@@ -71,7 +69,8 @@ const PROFILE_FIELDS: usize = 5;
 
 impl Observer {
     pub fn new(spec: ObserveSpec, bx: SimBox, n_free: usize) -> Self {
-        let mut len = 4;
+        // [sum m v^2, P (3), M], then the optional parts.
+        let mut len = 5;
         let drag = len;
         if spec.drag {
             len += 3 * spec.n_bodies;
@@ -149,6 +148,7 @@ impl Observer {
             for c in 0..3 {
                 b[1 + c] += m * v[c];
             }
+            b[4] += m;
             if self.spec.streaming {
                 for c in 0..3 {
                     b[l.streaming + c] += v[c];
@@ -175,10 +175,15 @@ impl Observer {
         let b = &self.buf;
         self.samples += 1;
         let n = self.n_free;
+        // Peculiar kinetic energy: without a profile, remove the mean flow (sum m v^2 -
+        // |P|^2 / M, 3N - 3 dof); with one, remove each bin's mean flow.
         let mut ke2 = b[0];
-        let mut dof = if self.spec.momentum_conserved { 3.0 * n - 3.0 } else { 3.0 * n };
+        let mut dof = 3.0 * n;
+        if self.spec.profile.is_none() && b[4] > 0.0 {
+            ke2 -= (b[1] * b[1] + b[2] * b[2] + b[3] * b[3]) / b[4];
+            dof -= 3.0;
+        }
         if let Some((_, bins)) = self.spec.profile {
-            // Peculiar kinetic energy: remove each bin's mean flow (sum m v^2 - |P_b|^2 / M_b).
             let mut used = 0.0;
             for bin in 0..bins {
                 let k = l.profile + PROFILE_FIELDS * bin;
