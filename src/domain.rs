@@ -166,11 +166,11 @@ impl Decomposition {
         (cx_ext * self.ncy + cy) * self.ncz + cz
     }
 
-    /// Extended column of an owned particle.
+    /// Extended column of an owned particle. A particle that could not migrate (reported as
+    /// an instability) is clamped into the slab so the step can finish and be reported.
     #[inline(always)]
     pub fn local_column(&self, x: f64) -> usize {
-        let c = self.global_column(x);
-        debug_assert!(c >= self.col0 && c < self.col0 + self.ncx);
+        let c = self.global_column(x).clamp(self.col0, self.col0 + self.ncx - 1);
         c - self.col0 + 1
     }
 }

@@ -45,6 +45,7 @@ const RUNAWAY_TEMPERATURE: f64 = 100.0;
 /// Status words reduced (max) after every step.
 const ST_FAULT: usize = 0;
 const ST_SIGNAL: usize = 1;
+const ST_IO: usize = 2;
 
 fn say(t: &dyn Transport, quiet: bool, msg: &str) {
     if t.rank() == 0 && !quiet {
@@ -235,7 +236,9 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
     let mut progress = Progress::new(start_step, total_steps, t.rank() == 0 && !o.quiet);
     let mut rows = Vec::new();
     let mut gathered = Vec::new();
-    let mut status = [0i64; 2];
+    let mut status = [0i64; 3];
+    // An output error on rank 0 is agreed on at the next status reduction, so no rank waits.
+    let mut io_err: Option<String> = None;
     let mut interrupted = false;
     let mut history: Vec<(f64, f64, Vec<(&'static str, Estimate)>)> = Vec::new();
     let mut last_history_samples = 0;
@@ -243,7 +246,7 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
     let io = |r: Result<(), String>| r.map_err(Failure::Io);
 
     // A fault found while setting up (before the first step) counts too.
-    check_status(t, &engine, &mut status, &stop)?;
+    check_status(t, &engine, &mut status, &stop, &mut io_err)?;
     if start_step == 0 {
         sample_if_due(t, &mut engine, &mut observer, &out, 0)?;
     }
@@ -252,19 +255,31 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
     while engine.step < total_steps {
         engine.step(t);
         let step = engine.step;
-        if let Err(f) = check_status(t, &engine, &mut status, &stop) {
-            finish_unstable(t, &mut engine, &out, &mut rows, &mut gathered, dt)?;
-            return Err(f);
+        match check_status(t, &engine, &mut status, &stop, &mut io_err) {
+            Err(f @ Failure::Unstable(_)) => {
+                finish_unstable(t, &mut engine, &out, &mut rows, &mut gathered, dt)?;
+                return Err(f);
+            }
+            Err(f) => return Err(f),
+            Ok(()) => {}
         }
-        if let Err(f) = sample_if_due(t, &mut engine, &mut observer, &out, step) {
-            finish_unstable(t, &mut engine, &out, &mut rows, &mut gathered, dt)?;
-            return Err(f);
+        match sample_if_due(t, &mut engine, &mut observer, &out, step) {
+            Err(f @ Failure::Unstable(_)) => {
+                finish_unstable(t, &mut engine, &out, &mut rows, &mut gathered, dt)?;
+                return Err(f);
+            }
+            Err(Failure::Io(m)) | Err(Failure::Input(m)) => {
+                io_err.get_or_insert(m);
+            }
+            Ok(()) => {}
         }
         let snap_due = scene.output.snapshot_every > 0 && step % scene.output.snapshot_every == 0 && step < total_steps;
         if snap_due {
             let s = gather_snapshot(t, &engine, &mut rows, &mut gathered);
             if let (Some(out), Some(s)) = (&out, s) {
-                io(out.snapshot(step, step as f64 * dt, &s))?;
+                if let Err(m) = out.snapshot(step, step as f64 * dt, &s) {
+                    io_err.get_or_insert(m);
+                }
             }
         }
         let interrupt = status[ST_SIGNAL] != 0;
@@ -285,12 +300,16 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
             last_history_samples = n;
             history.push((wall_offset + progress.elapsed(), step as f64 * dt, observer.headlines()));
             if let Some(out) = &out {
-                record_history(out, &observer, step, step as f64 * dt, wall_offset + progress.elapsed())?;
+                if let Err(Failure::Io(m)) = record_history(out, &observer, step, step as f64 * dt, wall_offset + progress.elapsed()) {
+                    io_err.get_or_insert(m);
+                }
             }
         }
         if printed {
             if let Some(out) = &out {
-                io(out.flush())?;
+                if let Err(m) = out.flush() {
+                    io_err.get_or_insert(m);
+                }
             }
         }
     }
@@ -366,7 +385,7 @@ fn observe_spec(scene: &Scene, n_free: usize) -> ObserveSpec {
 }
 
 /// The per-step agreement: fault (max of an encoded key) and signal.
-fn check_status(t: &dyn Transport, e: &Engine, status: &mut [i64; 2], stop: &AtomicBool) -> Result<(), Failure> {
+fn check_status(t: &dyn Transport, e: &Engine, status: &mut [i64; 3], stop: &AtomicBool, io_err: &mut Option<String>) -> Result<(), Failure> {
     let (code, id) = match e.fault {
         None => (0i64, 0u32),
         Some(Fault::Lost(l)) => (1, l.id),
@@ -376,7 +395,13 @@ fn check_status(t: &dyn Transport, e: &Engine, status: &mut [i64; 2], stop: &Ato
     // Highest code wins, then the lowest id: the same report on any rank count.
     status[ST_FAULT] = if code == 0 { 0 } else { (code << 32) | (u32::MAX - id) as i64 };
     status[ST_SIGNAL] = stop.load(Ordering::Relaxed) as i64;
+    status[ST_IO] = io_err.is_some() as i64;
     t.max_i64(status);
+    if status[ST_IO] != 0 {
+        let mine = io_err.take().map_or(Ok(()), Err);
+        let msg = agree(t, mine).err().unwrap_or_else(|| "output failed on another rank".into());
+        return Err(Failure::Io(format!("step {}: {msg}", e.step)));
+    }
     if status[ST_FAULT] == 0 {
         return Ok(());
     }

@@ -154,6 +154,9 @@ pub struct PairScratch {
     ny: Vec<f64>,
     nz: Vec<f64>,
     nj: Vec<u32>,
+    // Partners within rc of one particle, and their separations.
+    cj: Vec<u32>,
+    cd: Vec<[f64; 3]>,
     // The pair batch.
     bi: Vec<u32>,
     bj: Vec<u32>,
@@ -317,27 +320,30 @@ pub fn accumulate<F: PairForce>(
             m = 0;
         }
         let (xi, vi, idi) = (x[i], vt[i], id[i]);
-        // Stage A: partners within rc, kept without a branch.
+        // Stage A: partners within rc and their separations, kept without a branch.
         let row = &list.j[b..e];
-        let cj = &mut sc.nj;
-        cj.clear();
-        cj.resize(row.len(), 0);
+        if sc.cj.len() < row.len() {
+            sc.cj.resize(row.len(), 0);
+            sc.cd.resize(row.len(), [0.0; 3]);
+        }
+        let (cj, cd) = (&mut sc.cj[..], &mut sc.cd[..]);
         let mut mc = 0;
         for &j in row {
             let d = bx.min_image(&xi, &x[j as usize]);
             let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
             cj[mc] = j;
+            cd[mc] = d;
             mc += (r2 < rc2) as usize;
         }
         // Stage B: the batch entries of those.
         let srow = sp[i] as usize * ns;
-        for &j in &cj[..mc] {
-            let j = j as usize;
+        for c in 0..mc {
+            let j = cj[c] as usize;
             let t = srow + sp[j] as usize;
             if tables.skip[t] {
                 continue;
             }
-            let d = bx.min_image(&xi, &x[j]);
+            let d = cd[c];
             let vj = &vt[j];
             // d.dv is symmetric under i <-> j, like r2 and the noise key (min/max id).
             sc.dd[m] = d[0] * (vi[0] - vj[0]) + d[1] * (vi[1] - vj[1]) + d[2] * (vi[2] - vj[2]);
