@@ -48,7 +48,7 @@ run inputs/drag.toml
 log="$out/drag.log"
 read -r fx fxe < <(value "$log" drag_x)
 read -r u ue < <(value "$log" streaming_velocity)
-total="$(awk '/^  balance:/ { for (i = 1; i <= NF; i++) if ($i == "f_x" && $(i+1) == "=") { gsub(/[(,]/, "", $(i+2)); print $(i+2) } }' "$log" | head -1)"
+total="$(sed -nE 's/.*\(N_free f_x = ([-0-9.e+]+),.*/\1/p' "$log")"
 awk -v f="$fx" -v e="$fxe" -v tot="$total" -v w="$(wall "$log")" -v u="$u" -v ue="$ue" 'BEGIN {
     b = f - tot; ok = (b < 3 * e && b > -3 * e);
     printf "%-34s %9.5f +- %.5f   N f = %.5f  drag - N f = %+.5f (limit 3 stderr)  wall %6.1f s  %s\n",

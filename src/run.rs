@@ -227,6 +227,10 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
         w(f.set_attr_i64("/parameters", "n_particles", (n_fluid + scene.particles.len()) as i64))?;
         w(f.set_attr_i64("/parameters", "start_step", start_step as i64))?;
         w(f.set_attr_str("/parameters", "pair_force", &engine.describe_pair()))?;
+        // H5MD box: orthorhombic, periodic in every direction.
+        w(f.write_f64("/particles/all/box/edges", &scene.box_length, &[3]))?;
+        w(f.set_attr_i64("/particles/all/box", "dimension", 3))?;
+        w(f.set_attr_str("/particles/all/box", "boundary", "periodic"))?;
     }
 
     if restart.is_none() {

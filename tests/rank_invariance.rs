@@ -124,3 +124,18 @@ fn trajectories_do_move_and_depend_on_the_seed() {
     let (xb, _, _) = final_state_bits(&b);
     assert_ne!(xa, xb);
 }
+
+#[test]
+fn the_neighbour_list_skin_changes_no_bit() {
+    // skin 0 rebuilds every step; 0.5 rarely. Both must give the same trajectory.
+    let dir = scratch("skin");
+    let scene = write(&dir, "scene.toml", FLUID);
+    let mut states = Vec::new();
+    for skin in ["0.0", "0.5"] {
+        let out = dir.join(format!("s{skin}.h5"));
+        let set = format!("run.skin={skin}");
+        run_ok(1, &[scene.to_str().unwrap(), "--quiet", "--steps", "300", "--set", &set, "--output", out.to_str().unwrap()]);
+        states.push(final_state_bits(&out));
+    }
+    assert!(states[0] == states[1], "trajectory depends on the Verlet skin");
+}
