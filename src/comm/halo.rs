@@ -124,7 +124,10 @@ impl Halo {
                 }
             }
         }
-        t.shift(&self.send_left, &self.send_right, &mut self.recv_left, &mut self.recv_right);
+        // Ghost counts are known since borders, so no size exchange is needed.
+        self.recv_left.resize(w * (self.ghosts_left.1 - self.ghosts_left.0), 0.0);
+        self.recv_right.resize(w * (self.ghosts_right.1 - self.ghosts_right.0), 0.0);
+        t.shift_known(&self.send_left, &self.send_right, &mut self.recv_left, &mut self.recv_right);
         for (buf, range) in [(&self.recv_left, self.ghosts_left), (&self.recv_right, self.ghosts_right)] {
             for (k, r) in buf.chunks_exact(w).enumerate() {
                 let i = range.0 + k;

@@ -20,6 +20,10 @@ impl Transport for LocalTransport {
         from_left.clear();
         from_left.extend_from_slice(to_right);
     }
+    fn shift_known(&self, to_left: &[f64], to_right: &[f64], from_left: &mut [f64], from_right: &mut [f64]) {
+        from_right.copy_from_slice(to_left);
+        from_left.copy_from_slice(to_right);
+    }
     fn sum_f64(&self, _buf: &mut [f64]) {}
     fn max_i64(&self, _buf: &mut [i64]) {}
     fn gather_f64(&self, local: &[f64], out: &mut Vec<f64>) {

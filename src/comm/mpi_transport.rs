@@ -55,6 +55,12 @@ impl Transport for MpiTransport {
         from_left.resize(n_from_left as usize, 0.0);
         from_right.clear();
         from_right.resize(n_from_right as usize, 0.0);
+        self.shift_known(to_left, to_right, from_left, from_right);
+    }
+
+    fn shift_known(&self, to_left: &[f64], to_right: &[f64], from_left: &mut [f64], from_right: &mut [f64]) {
+        let left = self.world.process_at_rank(((self.rank + self.size - 1) % self.size) as i32);
+        let right = self.world.process_at_rank(((self.rank + 1) % self.size) as i32);
         mpi::request::scope(|scope| {
             let _r1 = WaitGuard::from(right.immediate_receive_into_with_tag(scope, &mut from_right[..], TAG_LEFTWARD));
             let _r2 = WaitGuard::from(left.immediate_receive_into_with_tag(scope, &mut from_left[..], TAG_RIGHTWARD));
