@@ -143,8 +143,24 @@ pub struct Overflow {
     pub value: f64,
 }
 
-/// Pairs gathered before a force batch runs.
+/// Pairs gathered before a force batch runs (a power of two: indices are masked with
+/// `BATCH - 1`, which lets the compiler drop bounds checks; they never exceed it anyway).
 const BATCH: usize = 1024;
+const MASK: usize = BATCH - 1;
+
+/// One batch of pairs within rc, structure of arrays.
+struct Batch {
+    bi: [u32; BATCH],
+    bj: [u32; BATCH],
+    d: [[f64; 3]; BATCH],
+    r2: [f64; BATCH],
+    dd: [f64; BATCH],
+    a: [f64; BATCH],
+    lo: [u32; BATCH],
+    hi: [u32; BATCH],
+    out: [f64; BATCH],
+    noise: [f64; BATCH],
+}
 
 /// Reusable buffers of the pair loop (no allocation once warmed up).
 #[derive(Default)]
@@ -157,33 +173,26 @@ pub struct PairScratch {
     // Partners within rc of one particle, and their separations.
     cj: Vec<u32>,
     cd: Vec<[f64; 3]>,
-    // The pair batch.
-    bi: Vec<u32>,
-    bj: Vec<u32>,
-    d: Vec<[f64; 3]>,
     r2: Vec<f64>,
-    dd: Vec<f64>,
-    a: Vec<f64>,
-    lo: Vec<u32>,
-    hi: Vec<u32>,
-    out: Vec<f64>,
-    noise: Vec<f64>,
+    batch: Option<Box<Batch>>,
 }
 
 impl PairScratch {
-    fn ensure(&mut self) {
-        if self.bi.len() < BATCH {
-            self.bi.resize(BATCH, 0);
-            self.bj.resize(BATCH, 0);
-            self.d.resize(BATCH, [0.0; 3]);
-            self.r2.resize(BATCH, 0.0);
-            self.dd.resize(BATCH, 0.0);
-            self.a.resize(BATCH, 0.0);
-            self.lo.resize(BATCH, 0);
-            self.hi.resize(BATCH, 0);
-            self.out.resize(BATCH, 0.0);
-            self.noise.resize(BATCH, 0.0);
-        }
+    fn batch(&mut self) -> Box<Batch> {
+        self.batch.take().unwrap_or_else(|| {
+            Box::new(Batch {
+                bi: [0; BATCH],
+                bj: [0; BATCH],
+                d: [[0.0; 3]; BATCH],
+                r2: [0.0; BATCH],
+                dd: [0.0; BATCH],
+                a: [0.0; BATCH],
+                lo: [0; BATCH],
+                hi: [0; BATCH],
+                out: [0.0; BATCH],
+                noise: [0.0; BATCH],
+            })
+        })
     }
 }
 
@@ -260,20 +269,27 @@ impl NeighborList {
                     }
                     let na = a1 - a0;
                     let len = sc.nj.len();
+                    if sc.r2.len() < len {
+                        sc.r2.resize(len, 0.0);
+                    }
                     for ia in 0..na {
                         let i = a0 + ia;
                         let k0 = if a_owned { ia + 1 } else { na };
                         let at = self.j.len();
                         self.j.resize(at + (len - k0), 0);
                         let xi = x[i];
-                        let (nx, ny, nz, nj) = (&sc.nx[..len], &sc.ny[..len], &sc.nz[..len], &sc.nj[..len]);
+                        let (nx, ny, nz, nj) = (&sc.nx[k0..len], &sc.ny[k0..len], &sc.nz[k0..len], &sc.nj[k0..len]);
+                        // Distances first (a loop the compiler vectorises), then compaction.
+                        let r2 = &mut sc.r2[..len - k0];
+                        for k in 0..r2.len() {
+                            let (ddx, ddy, ddz) = (xi[0] - nx[k], xi[1] - ny[k], xi[2] - nz[k]);
+                            r2[k] = ddx * ddx + ddy * ddy + ddz * ddz;
+                        }
                         let out = &mut self.j[at..];
                         let mut m = 0;
-                        for k in k0..len {
-                            let (ddx, ddy, ddz) = (xi[0] - nx[k], xi[1] - ny[k], xi[2] - nz[k]);
-                            let r2 = ddx * ddx + ddy * ddy + ddz * ddz;
+                        for k in 0..r2.len() {
                             out[m] = nj[k];
-                            m += (r2 < loose) as usize;
+                            m += (r2[k] < loose) as usize;
                         }
                         self.j.truncate(at + m);
                         self.row_begin[i] = at as u32;
@@ -304,7 +320,7 @@ pub fn accumulate<F: PairForce>(
     acc: &mut [[i64; 3]],
     sc: &mut PairScratch,
 ) -> Option<Overflow> {
-    sc.ensure();
+    let mut bt = sc.batch();
     let rc2 = rc * rc;
     let (x, vt, id, sp) = (&p.x[..], &p.vt[..], &p.id[..], &p.species[..]);
     let ns = tables.n_species;
@@ -316,7 +332,7 @@ pub fn accumulate<F: PairForce>(
             continue;
         }
         if m + (e - b) > BATCH {
-            flush(force, sc, m, p, acc, &mut overflow);
+            flush(force, &mut bt, m, p, acc, &mut overflow);
             m = 0;
         }
         let (xi, vi, idi) = (x[i], vt[i], id[i]);
@@ -343,34 +359,42 @@ pub fn accumulate<F: PairForce>(
             if tables.skip[t] {
                 continue;
             }
+            if m == BATCH {
+                // Only a row longer than a batch (extreme densities) gets here.
+                flush(force, &mut bt, m, p, acc, &mut overflow);
+                m = 0;
+            }
             let d = cd[c];
             let vj = &vt[j];
             // d.dv is symmetric under i <-> j, like r2 and the noise key (min/max id).
-            sc.dd[m] = d[0] * (vi[0] - vj[0]) + d[1] * (vi[1] - vj[1]) + d[2] * (vi[2] - vj[2]);
-            sc.r2[m] = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-            sc.d[m] = d;
-            sc.bi[m] = i as u32;
-            sc.bj[m] = j as u32;
-            sc.a[m] = tables.a_ij[t];
-            sc.lo[m] = idi.min(id[j]);
-            sc.hi[m] = idi.max(id[j]);
+            let k = m & MASK;
+            bt.dd[k] = d[0] * (vi[0] - vj[0]) + d[1] * (vi[1] - vj[1]) + d[2] * (vi[2] - vj[2]);
+            bt.r2[k] = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            bt.d[k] = d;
+            bt.bi[k] = i as u32;
+            bt.bj[k] = j as u32;
+            bt.a[k] = tables.a_ij[t];
+            bt.lo[k] = idi.min(id[j]);
+            bt.hi[k] = idi.max(id[j]);
             m += 1;
         }
     }
-    flush(force, sc, m, p, acc, &mut overflow);
+    flush(force, &mut bt, m, p, acc, &mut overflow);
+    sc.batch = Some(bt);
     overflow
 }
 
 /// Force evaluation and fixed-point accumulation of `m` batched pairs.
 #[inline(always)]
-fn flush<F: PairForce>(force: &F, sc: &mut PairScratch, m: usize, p: &Particles, acc: &mut [[i64; 3]], overflow: &mut Option<Overflow>) {
-    let batch = PairBatch { r2: &sc.r2[..m], dr_dv: &sc.dd[..m], a_ij: &sc.a[..m], id_lo: &sc.lo[..m], id_hi: &sc.hi[..m] };
-    force.f_over_r_batch(&batch, &mut sc.noise[..m], &mut sc.out[..m]);
+fn flush<F: PairForce>(force: &F, bt: &mut Batch, m: usize, p: &Particles, acc: &mut [[i64; 3]], overflow: &mut Option<Overflow>) {
+    let m = m.min(BATCH);
+    let batch = PairBatch { r2: &bt.r2[..m], dr_dv: &bt.dd[..m], a_ij: &bt.a[..m], id_lo: &bt.lo[..m], id_hi: &bt.hi[..m] };
+    force.f_over_r_batch(&batch, &mut bt.noise[..m], &mut bt.out[..m]);
     let n_local = p.n_local;
     for k in 0..m {
-        let (i, j) = (sc.bi[k] as usize, sc.bj[k] as usize);
-        let s = sc.out[k];
-        let d = sc.d[k];
+        let (i, j) = (bt.bi[k] as usize, bt.bj[k] as usize);
+        let s = bt.out[k];
+        let d = bt.d[k];
         let f = [s * d[0], s * d[1], s * d[2]];
         if !(f[0].abs() < FORCE_LIMIT && f[1].abs() < FORCE_LIMIT && f[2].abs() < FORCE_LIMIT) {
             let worst = if f.iter().any(|v| !v.is_finite()) { f64::NAN } else { f.iter().fold(0.0f64, |a, v| a.max(v.abs())) };
