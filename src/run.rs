@@ -464,8 +464,25 @@ fn sample_if_due(t: &dyn Transport, e: &mut Engine, ob: &mut Observer, out: &Opt
     ob.after_absorb(step, &mut e.p);
     let temp = ob.last_temperature;
     if !temp.is_finite() || temp > RUNAWAY_TEMPERATURE * ob.spec.kt {
+        // Name the fastest particle: max of |v|^2 (positive f64 bits order like integers),
+        // then the lowest id that has it.
+        let mut best = (f64::NEG_INFINITY, u32::MAX);
+        for i in 0..e.p.n_local {
+            let v = e.p.v[i];
+            let v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+            let v2 = if v2.is_finite() { v2 } else { f64::MAX };
+            if v2 > best.0 || (v2 == best.0 && e.p.id[i] < best.1) {
+                best = (v2, e.p.id[i]);
+            }
+        }
+        let mut key = [if best.0 >= 0.0 { best.0.to_bits() as i64 } else { -1 }];
+        t.max_i64(&mut key);
+        let mut who = [if key[0] >= 0 && best.0.to_bits() as i64 == key[0] { -(best.1 as i64) } else { i64::MIN }];
+        t.max_i64(&mut who);
+        let speed = f64::from_bits(key[0].max(0) as u64).sqrt();
         return Err(Failure::Unstable(format!(
-            "step {step}: particle (all): temperature = {temp} kBT exceeds {RUNAWAY_TEMPERATURE} kT; hint: reduce run.dt or the forcing"
+            "step {step}: particle {}: speed = {speed:.4e} while the temperature = {temp:.4e} kBT exceeds {RUNAWAY_TEMPERATURE} kT; hint: reduce run.dt (or the forcing, or a)",
+            -who[0]
         )));
     }
     if let Some(out) = out {

@@ -107,3 +107,19 @@ fn instability_stops_with_step_particle_hint_and_a_readable_file() {
         assert!(f.exists("/particles/all/position/value"));
     }
 }
+
+#[test]
+fn a_pair_force_beyond_the_fixed_point_range_is_reported() {
+    let dir = scratch("overflow");
+    let scene = write(&dir, "s.toml", GOOD);
+    for ranks in [1, 2] {
+        let out = dir.join(format!("o{ranks}.h5"));
+        let o = run(ranks, &[scene.to_str().unwrap(), "--set", "fluid.a=1e14", "--output", out.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+        let lines = error_lines(&o);
+        assert_eq!(lines.len(), 1, "{}", stderr(&o));
+        assert!(lines[0].contains("beyond the fixed-point range") && lines[0].contains("particle"), "{}", lines[0]);
+        assert!(dpd_par::output::h5::H5File::open_read(&out).is_ok());
+    }
+}
+
