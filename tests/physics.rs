@@ -50,3 +50,30 @@ fn k_quarter_runs_hotter_viscous_fluid_without_drift() {
     let (t, err) = result(&out, "temperature");
     assert!((t - 1.0).abs() < 0.02, "<kBT> = {t} +- {err}");
 }
+
+#[test]
+fn snapshots_rdf_msd_and_profile_are_written() {
+    let dir = scratch("curves");
+    let text = format!(
+        "{}\n[observe.rdf]\nr_max = 3.0\nbins = 30\nevery = 50\n[observe.msd]\nwindow = 2.0\norigins = 2\n[observe.profile]\naxis = \"y\"\nbins = 8\n[output]\nsnapshot_every = 500\n",
+        FLUID6.replace("steps = 8000", "steps = 2000").replace("equilibrate = 1000", "equilibrate = 500")
+    );
+    let scene = write(&dir, "s.toml", &text);
+    let out = dir.join("c.h5");
+    run_ok(2, &[scene.to_str().unwrap(), "--quiet", "--output", out.to_str().unwrap()]);
+    // Frames at 500, 1000, 1500 and the final 2000.
+    let steps = read_i64(&out, "/particles/all/position/step");
+    assert_eq!(steps, vec![500, 1000, 1500, 2000]);
+    let g = read_f64(&out, "/rdf/g");
+    for v in &g[20..] {
+        assert!((v - 1.0).abs() < 0.05, "g(r) far from 1 at large r: {g:?}");
+    }
+    assert!(g[0] < 0.8, "no correlation hole at r -> 0: {g:?}");
+    let msd = read_f64(&out, "/msd/msd");
+    assert!(msd.windows(2).all(|w| w[1] >= w[0]), "MSD not monotonic: {msd:?}");
+    let (d, de) = result(&out, "diffusion");
+    assert!(d > 0.2 && d < 0.4 && de > 0.0, "D = {d} +- {de}");
+    let rho = read_f64(&out, "/profile/density");
+    assert_eq!(rho.len(), 8);
+    assert!(rho.iter().all(|r| (r - 3.0).abs() < 0.1), "{rho:?}");
+}
