@@ -373,7 +373,7 @@ mod tests {
                         PairKind::Conservative(f) => f.f_over_r(r2, dd, 25.0, lo, hi),
                     };
                     for c in 0..3 {
-                        let q = (s * d[c] * FORCE_SCALE) as i64;
+                        let q = (s * d[c] * FORCE_SCALE).round_ties_even() as i64;
                         brute[i][c] += q;
                         brute[j][c] -= q;
                     }

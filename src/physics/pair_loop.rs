@@ -4,7 +4,7 @@
 //!
 //! Fixed point makes the sum independent of the order pairs arrive in, which is what lets
 //! trajectories be identical on any rank count (rank-invariance.md, point 3). The force on
-//! particle i from j is `trunc(F_ij * 2^32)` and j gets exactly the negative.
+//! particle i from j is `round(F_ij * 2^32)` and j gets exactly the negative.
 
 use super::pair::{PairBatch, PairForce};
 use crate::domain::{Decomposition, SimBox};
@@ -12,9 +12,19 @@ use crate::particles::Particles;
 
 /// Fixed-point scale: 2^32 (resolution 2.3e-10 force units).
 pub const FORCE_SCALE: f64 = 4294967296.0;
-/// Largest |F| component one pair may contribute (2^20); more is reported as an instability,
-/// and it keeps any realistic neighbour sum far from i64 overflow.
-pub const FORCE_LIMIT: f64 = 1048576.0;
+/// Largest |F| component one pair may contribute (2^18); more is reported as an instability.
+/// It keeps F * 2^32 below 2^51, the range of the conversion below, and any realistic
+/// neighbour sum far from i64 overflow.
+pub const FORCE_LIMIT: f64 = 262144.0;
+
+/// 1.5 * 2^52: adding it to |x| < 2^51 leaves round(x) in the low mantissa bits.
+const ROUND_MAGIC: f64 = 6755399441055744.0;
+
+/// round(x * 2^32) as i64 for |x| < FORCE_LIMIT, without the saturating cast's checks.
+#[inline(always)]
+fn to_fixed(x: f64) -> i64 {
+    ((x * FORCE_SCALE + ROUND_MAGIC).to_bits() as i64) - (ROUND_MAGIC.to_bits() as i64)
+}
 
 /// Half-shell of the 26 neighbour cells: the 13 with (dx, dy, dz) lexicographically positive.
 const HALF_SHELL: [(i32, i32, i32); 13] = [
@@ -401,7 +411,7 @@ fn flush<F: PairForce>(force: &F, bt: &mut Batch, m: usize, p: &Particles, acc: 
             overflow.get_or_insert(Overflow { id_a: p.id[i], id_b: p.id[j], value: worst });
             continue;
         }
-        let q = [(f[0] * FORCE_SCALE) as i64, (f[1] * FORCE_SCALE) as i64, (f[2] * FORCE_SCALE) as i64];
+        let q = [to_fixed(f[0]), to_fixed(f[1]), to_fixed(f[2])];
         if i < n_local {
             let a = &mut acc[i];
             a[0] += q[0];
@@ -413,6 +423,19 @@ fn flush<F: PairForce>(force: &F, bt: &mut Batch, m: usize, p: &Particles, acc: 
             a[0] -= q[0];
             a[1] -= q[1];
             a[2] -= q[2];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fixed_point_conversion_rounds_to_nearest() {
+        for &x in &[0.0, 1.0, -1.0, 0.3, -0.3, 123.456, -262143.999, 1e-12, -7.5e-10, 2.0f64.powi(-33)] {
+            let want = (x * FORCE_SCALE).round_ties_even() as i64;
+            assert_eq!(to_fixed(x), want, "x = {x}");
         }
     }
 }
