@@ -232,7 +232,7 @@ impl Engine {
             self.halo.forward(t, &mut self.p.vt, None);
         }
         self.cells.build(&self.dec, &self.p, &self.scratch.cell_of, self.halo.ghosts_left, self.halo.ghosts_right);
-        self.nlist.build(&self.cells, &self.bx, self.rc + self.skin, &self.p, &mut self.pair_scratch);
+        self.nlist.build(&self.cells, &self.bx, self.rc, self.skin, &self.p, &mut self.pair_scratch);
         self.x_built.clear();
         self.x_built.extend_from_slice(&self.p.x[..self.p.n_local]);
         self.built = true;

@@ -210,6 +210,8 @@ impl PairScratch {
 /// the last build, each unordered pair once. Valid until some particle has moved skin/2.
 #[derive(Default)]
 pub struct NeighborList {
+    /// Skin of the last build.
+    pub skin: f64,
     row_begin: Vec<u32>,
     row_end: Vec<u32>,
     j: Vec<u32>,
@@ -227,7 +229,9 @@ impl NeighborList {
     /// against it without branches. Shifted coordinates can differ from the minimum image
     /// in the last bit, so the test is slightly loose; the force pass applies the exact rc.
     #[inline(never)]
-    pub fn build(&mut self, cells: &CellList, bx: &SimBox, r_list: f64, p: &Particles, sc: &mut PairScratch) {
+    pub fn build(&mut self, cells: &CellList, bx: &SimBox, rc: f64, skin: f64, p: &Particles, sc: &mut PairScratch) {
+        let r_list = rc + skin;
+        self.skin = skin;
         let n = p.n_total();
         self.row_begin.clear();
         self.row_begin.resize(n, 0);
@@ -332,6 +336,10 @@ pub fn accumulate<F: PairForce>(
 ) -> Option<Overflow> {
     let mut bt = sc.batch();
     let rc2 = rc * rc;
+    // List partners are within rc + 2 skin at any time before the next build; the test
+    // below needs that distance from the faces and below half the box.
+    let margin = rc + 2.0 * list.skin;
+    let margin = if bx.length.iter().all(|&l| margin < l / 2.0) { margin } else { f64::INFINITY };
     let (x, vt, id, sp) = (&p.x[..], &p.vt[..], &p.id[..], &p.species[..]);
     let ns = tables.n_species;
     let mut overflow = None;
@@ -354,12 +362,26 @@ pub fn accumulate<F: PairForce>(
         }
         let (cj, cd) = (&mut sc.cj[..], &mut sc.cd[..]);
         let mut mc = 0;
-        for &j in row {
-            let d = bx.min_image(&xi, &x[j as usize]);
-            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-            cj[mc] = j;
-            cd[mc] = d;
-            mc += (r2 < rc2) as usize;
+        // Far from every face, a partner (within margin) lies inside the box and closer
+        // than L/2, so the minimum image is the plain difference, bit for bit.
+        let interior = (0..3).all(|k| xi[k] > margin && xi[k] < bx.length[k] - margin);
+        if interior {
+            for &j in row {
+                let xj = &x[j as usize];
+                let d = [xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2]];
+                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                cj[mc] = j;
+                cd[mc] = d;
+                mc += (r2 < rc2) as usize;
+            }
+        } else {
+            for &j in row {
+                let d = bx.min_image(&xi, &x[j as usize]);
+                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                cj[mc] = j;
+                cd[mc] = d;
+                mc += (r2 < rc2) as usize;
+            }
         }
         // Stage B: the batch entries of those.
         let srow = sp[i] as usize * ns;
