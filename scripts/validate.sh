@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Physics validation against Pan et al., PRE 78, 046706 (2008), Table II, fluid 6:
 #   <kBT> within 1 % of 1; D = 0.299 and mu = 0.848 within 3 %; drag balances the body force.
-# Runs the full scenes in inputs/ on 2 ranks (about 10 minutes on 2 cores) and prints each
+# Runs the full scenes in inputs/ on 2 ranks (about 5 minutes on 2 cores) and prints each
 # number with its standard error and the wall time it cost. Exit status 1 if a check fails.
 #   scripts/validate.sh [ranks]
 set -euo pipefail
