@@ -62,7 +62,11 @@ pub fn write(
     {
         let f = H5File::create(&tmp)?;
         f.write_string("/checkpoint/scene_toml", scene_toml)?;
-        f.write_f64("/checkpoint/particles", rows_sorted, &[rows_sorted.len() / width, width])?;
+        f.write_f64(
+            "/checkpoint/particles",
+            rows_sorted,
+            &[rows_sorted.len() / width, width],
+        )?;
         f.write_f64("/checkpoint/observer", observer, &[observer.len()])?;
         f.set_attr_i64("/checkpoint", "step", step as i64)?;
         f.set_attr_i64("/checkpoint", "format", FORMAT)?;
@@ -70,7 +74,13 @@ pub fn write(
         f.set_attr_f64("/checkpoint", "wall_seconds", wall_seconds)?;
         f.flush()?;
     }
-    std::fs::rename(&tmp, path).map_err(|e| format!("cannot rename checkpoint '{}' to '{}': {e}", tmp.display(), path.display()))
+    std::fs::rename(&tmp, path).map_err(|e| {
+        format!(
+            "cannot rename checkpoint '{}' to '{}': {e}",
+            tmp.display(),
+            path.display()
+        )
+    })
 }
 
 pub fn read(path: &Path) -> Result<Loaded, String> {

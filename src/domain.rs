@@ -13,7 +13,10 @@ pub struct SimBox {
 
 impl SimBox {
     pub fn new(length: [f64; 3]) -> Self {
-        SimBox { length, half: [length[0] * 0.5, length[1] * 0.5, length[2] * 0.5] }
+        SimBox {
+            length,
+            half: [length[0] * 0.5, length[1] * 0.5, length[2] * 0.5],
+        }
     }
 
     pub fn volume(&self) -> f64 {
@@ -95,7 +98,11 @@ impl Decomposition {
     pub fn new(bx: &SimBox, cell_min: f64, rank: usize, nranks: usize) -> Self {
         let rc = cell_min;
         let most = Self::max_ranks(bx.length[0], rc).max(1);
-        let ncx_global = if most >= nranks { most / nranks * nranks } else { most };
+        let ncx_global = if most >= nranks {
+            most / nranks * nranks
+        } else {
+            most
+        };
         let ncy = (bx.length[1] / rc).floor() as usize;
         let ncz = (bx.length[2] / rc).floor() as usize;
         let col_start: Vec<usize> = (0..=nranks).map(|r| r * ncx_global / nranks).collect();
@@ -128,7 +135,10 @@ impl Decomposition {
 
     /// Slab bounds in x.
     pub fn slab(&self) -> (f64, f64) {
-        (self.col0 as f64 * self.cell[0], (self.col0 + self.ncx) as f64 * self.cell[0])
+        (
+            self.col0 as f64 * self.cell[0],
+            (self.col0 + self.ncx) as f64 * self.cell[0],
+        )
     }
 
     /// Global column of a wrapped x.
@@ -170,7 +180,9 @@ impl Decomposition {
     /// an instability) is clamped into the slab so the step can finish and be reported.
     #[inline(always)]
     pub fn local_column(&self, x: f64) -> usize {
-        let c = self.global_column(x).clamp(self.col0, self.col0 + self.ncx - 1);
+        let c = self
+            .global_column(x)
+            .clamp(self.col0, self.col0 + self.ncx - 1);
         c - self.col0 + 1
     }
 }

@@ -9,7 +9,11 @@ use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
 #[derive(Parser, Debug)]
-#[command(name = "dpd-par", version, about = "Parallel DPD, bit-for-bit identical on any rank count")]
+#[command(
+    name = "dpd-par",
+    version,
+    about = "Parallel DPD, bit-for-bit identical on any rank count"
+)]
 struct Cli {
     /// Scene file (TOML).
     scene: String,

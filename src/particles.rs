@@ -181,7 +181,17 @@ mod tests {
         let keys = [3u32, 1, 3, 0, 1];
         for (i, _) in keys.iter().enumerate() {
             let f = i as f64;
-            p.push_local(i as u32, 0, NO_BODY, [f; 3], [f; 3], [f; 3], [f; 3], [i as i32; 3], &[f, -f]);
+            p.push_local(
+                i as u32,
+                0,
+                NO_BODY,
+                [f; 3],
+                [f; 3],
+                [f; 3],
+                [f; 3],
+                [i as i32; 3],
+                &[f, -f],
+            );
         }
         let mut s = SortScratch::default();
         s.cell_of.extend_from_slice(&keys);
@@ -199,7 +209,17 @@ mod tests {
     fn swap_remove_moves_extra() {
         let mut p = Particles::with_capacity(4, 1);
         for i in 0..3 {
-            p.push_local(i, 0, NO_BODY, [0.0; 3], [0.0; 3], [0.0; 3], [0.0; 3], [0; 3], &[i as f64]);
+            p.push_local(
+                i,
+                0,
+                NO_BODY,
+                [0.0; 3],
+                [0.0; 3],
+                [0.0; 3],
+                [0.0; 3],
+                [0; 3],
+                &[i as f64],
+            );
         }
         p.swap_remove_local(0);
         assert_eq!(p.id, vec![2, 1]);

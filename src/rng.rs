@@ -124,7 +124,14 @@ impl PairRng {
     /// `uniform_unit_variance` for many pairs at once (`lo[k] <= hi[k]` already sorted), as
     /// one straight-line loop the compiler can vectorise across pairs. Same bits as the
     /// scalar call.
-    pub fn uniform_unit_variance_batch(&self, step: u64, purpose: Purpose, lo: &[u32], hi: &[u32], out: &mut [f64]) {
+    pub fn uniform_unit_variance_batch(
+        &self,
+        step: u64,
+        purpose: Purpose,
+        lo: &[u32],
+        hi: &[u32],
+        out: &mut [f64],
+    ) {
         let step_hi = ((step >> 32) as u32) & 0xFFFF;
         let c2 = step as u32;
         let c3 = (step_hi << 16) | purpose as u32;

@@ -93,7 +93,11 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
     let (input_text, scene) = load_scene(t, o)?;
     let resolved = scene.to_toml();
     if o.check {
-        say(t, false, &format!("# {}: valid for {} rank(s)\n{resolved}", o.scene, t.size()));
+        say(
+            t,
+            false,
+            &format!("# {}: valid for {} rank(s)\n{resolved}", o.scene, t.size()),
+        );
         return Ok(Summary::default());
     }
     let restart = match &o.restart {
@@ -128,10 +132,17 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
     let body = BodyForces::new(
         scene.species.iter().map(|s| s.body_force).collect(),
         &species.frozen,
-        scene.reverse_poiseuille_g.map(|g| (g, scene.box_length[2] / 2.0)),
+        scene
+            .reverse_poiseuille_g
+            .map(|g| (g, scene.box_length[2] / 2.0)),
     );
     let n_fluid = scene.n_fluid();
-    let n_free = n_fluid + scene.particles.iter().filter(|p| !species.frozen[p.species]).count();
+    let n_free = n_fluid
+        + scene
+            .particles
+            .iter()
+            .filter(|p| !species.frozen[p.species])
+            .count();
     let spec = observe_spec(&scene, n_free);
     let mut observer = Observer::new(spec, bx, n_free);
     let stride = observer.msd_stride();
@@ -150,14 +161,24 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
                 })
                 .collect();
             let zero = vec![0.0; stride];
-            for mut q in initial_state(&placed, n_fluid, &bx, scene.kt, &species.mass, &species.frozen, scene.run.seed) {
+            for mut q in initial_state(
+                &placed,
+                n_fluid,
+                &bx,
+                scene.kt,
+                &species.mass,
+                &species.frozen,
+                scene.run.seed,
+            ) {
                 if q.species == 0 {
                     for k in 0..3 {
                         q.v[k] += scene.initial_velocity[k];
                     }
                 }
                 if dec.owner(&q.x) == t.rank() {
-                    p.push_local(q.id, q.species, q.body, q.x, q.v, q.v, [0.0; 3], [0; 3], &zero);
+                    p.push_local(
+                        q.id, q.species, q.body, q.x, q.v, q.v, [0.0; 3], [0; 3], &zero,
+                    );
                 }
             }
         }
@@ -201,17 +222,38 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
         }
     }
     let total_steps = scene.run.steps;
-    let mut engine = Engine::new(bx, dec.clone(), scene.rc, p, species, &a, pair, body, scene.run.dt, scene.run.lambda, skin);
+    let mut engine = Engine::new(
+        bx,
+        dec.clone(),
+        scene.rc,
+        p,
+        species,
+        &a,
+        pair,
+        body,
+        scene.run.dt,
+        scene.run.lambda,
+        skin,
+    );
     engine.step = start_step;
 
     // ---- output file: rank 0 creates it, every rank learns whether that worked --------
     let out_path = PathBuf::from(&scene.output.file);
-    let created = if t.rank() == 0 { RunOutput::create(&out_path, &input_text, &resolved).map(Some) } else { Ok(None) };
+    let created = if t.rank() == 0 {
+        RunOutput::create(&out_path, &input_text, &resolved).map(Some)
+    } else {
+        Ok(None)
+    };
     let (out, verdict) = match created {
         Ok(o) => (o, Ok(())),
         Err(e) => (None, Err(e)),
     };
-    agree(t, verdict).map_err(|e| Failure::Input(format!("{}: key 'output.file' = {:?}: {e}", o.scene, scene.output.file)))?;
+    agree(t, verdict).map_err(|e| {
+        Failure::Input(format!(
+            "{}: key 'output.file' = {:?}: {e}",
+            o.scene, scene.output.file
+        ))
+    })?;
     let ckpt_path = PathBuf::from(&scene.output.checkpoint);
 
     // ---- start-up report --------------------------------------------------------------
@@ -224,7 +266,11 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
         let f = &out.file;
         let w = |r: Result<(), String>| r.map_err(Failure::Io);
         w(f.set_attr_i64("/parameters", "n_ranks", t.size() as i64))?;
-        w(f.set_attr_i64("/parameters", "n_particles", (n_fluid + scene.particles.len()) as i64))?;
+        w(f.set_attr_i64(
+            "/parameters",
+            "n_particles",
+            (n_fluid + scene.particles.len()) as i64,
+        ))?;
         w(f.set_attr_i64("/parameters", "start_step", start_step as i64))?;
         w(f.set_attr_str("/parameters", "pair_force", &engine.describe_pair()))?;
         // H5MD box: orthorhombic, periodic in every direction.
@@ -277,7 +323,9 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
             }
             Ok(()) => {}
         }
-        let snap_due = scene.output.snapshot_every > 0 && step % scene.output.snapshot_every == 0 && step < total_steps;
+        let snap_due = scene.output.snapshot_every > 0
+            && step % scene.output.snapshot_every == 0
+            && step < total_steps;
         if snap_due {
             let s = gather_snapshot(t, &engine, &mut rows, &mut gathered);
             if let (Some(out), Some(s)) = (&out, s) {
@@ -287,12 +335,29 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
             }
         }
         let interrupt = status[ST_SIGNAL] != 0;
-        let ckpt_due = scene.output.checkpoint_every > 0 && step % scene.output.checkpoint_every == 0;
+        let ckpt_due =
+            scene.output.checkpoint_every > 0 && step % scene.output.checkpoint_every == 0;
         if ckpt_due || interrupt {
-            write_checkpoint(t, &engine, &observer, &ckpt_path, wall_offset + progress.elapsed(), &resolved, &mut rows, &mut gathered)?;
+            write_checkpoint(
+                t,
+                &engine,
+                &observer,
+                &ckpt_path,
+                wall_offset + progress.elapsed(),
+                &resolved,
+                &mut rows,
+                &mut gathered,
+            )?;
         }
         if interrupt {
-            say(t, o.quiet, &format!("interrupted at step {step}: checkpoint written to {}", ckpt_path.display()));
+            say(
+                t,
+                o.quiet,
+                &format!(
+                    "interrupted at step {step}: checkpoint written to {}",
+                    ckpt_path.display()
+                ),
+            );
             interrupted = true;
             break;
         }
@@ -302,9 +367,19 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
         let log_due = n >= 16 && n.is_power_of_two() && n != last_history_samples;
         if t.rank() == 0 && log_due {
             last_history_samples = n;
-            history.push((wall_offset + progress.elapsed(), step as f64 * dt, observer.headlines()));
+            history.push((
+                wall_offset + progress.elapsed(),
+                step as f64 * dt,
+                observer.headlines(),
+            ));
             if let Some(out) = &out {
-                if let Err(Failure::Io(m)) = record_history(out, &observer, step, step as f64 * dt, wall_offset + progress.elapsed()) {
+                if let Err(Failure::Io(m)) = record_history(
+                    out,
+                    &observer,
+                    step,
+                    step as f64 * dt,
+                    wall_offset + progress.elapsed(),
+                ) {
                     io_err.get_or_insert(m);
                 }
             }
@@ -335,10 +410,23 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
         }
         record_history(out, &observer, step, step as f64 * dt, wall)?;
         write_curves(out, &observer)?;
-        io(out.file.set_attr_i64("/parameters", "final_step", step as i64))?;
-        let rate = steps_done as f64 * (n_fluid + scene.particles.len()) as f64 / loop_seconds.max(1e-9);
-        io(out.file.set_attr_f64("/parameters", "particle_steps_per_second", rate))?;
-        io(out.file.set_attr_str("/parameters", "status", if interrupted { "interrupted" } else { "completed" }))?;
+        io(out
+            .file
+            .set_attr_i64("/parameters", "final_step", step as i64))?;
+        let rate =
+            steps_done as f64 * (n_fluid + scene.particles.len()) as f64 / loop_seconds.max(1e-9);
+        io(out
+            .file
+            .set_attr_f64("/parameters", "particle_steps_per_second", rate))?;
+        io(out.file.set_attr_str(
+            "/parameters",
+            "status",
+            if interrupted {
+                "interrupted"
+            } else {
+                "completed"
+            },
+        ))?;
         io(out.flush())?;
     }
     if t.rank() == 0 && !o.quiet {
@@ -354,7 +442,11 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
             engine.rebuilds
         );
     }
-    Ok(Summary { headlines: heads, wall_seconds: wall, interrupted })
+    Ok(Summary {
+        headlines: heads,
+        wall_seconds: wall,
+        interrupted,
+    })
 }
 
 /// The Verlet skin: `run.skin`, shrunk where the box or the slabs are too narrow for cells
@@ -379,7 +471,13 @@ fn observe_spec(scene: &Scene, n_free: usize) -> ObserveSpec {
         streaming: ob.streaming_velocity,
         profile: ob.profile.as_ref().map(|p| (p.axis, p.bins)),
         viscosity: if ob.viscosity {
-            scene.reverse_poiseuille_g.map(|g| (g, n_free as f64 / scene.box_length.iter().product::<f64>(), scene.rc))
+            scene.reverse_poiseuille_g.map(|g| {
+                (
+                    g,
+                    n_free as f64 / scene.box_length.iter().product::<f64>(),
+                    scene.rc,
+                )
+            })
         } else {
             None
         },
@@ -389,7 +487,13 @@ fn observe_spec(scene: &Scene, n_free: usize) -> ObserveSpec {
 }
 
 /// The per-step agreement: fault (max of an encoded key) and signal.
-fn check_status(t: &dyn Transport, e: &Engine, status: &mut [i64; 3], stop: &AtomicBool, io_err: &mut Option<String>) -> Result<(), Failure> {
+fn check_status(
+    t: &dyn Transport,
+    e: &Engine,
+    status: &mut [i64; 3],
+    stop: &AtomicBool,
+    io_err: &mut Option<String>,
+) -> Result<(), Failure> {
     let (code, id) = match e.fault {
         None => (0i64, 0u32),
         Some(Fault::Lost(l)) => (1, l.id),
@@ -397,13 +501,19 @@ fn check_status(t: &dyn Transport, e: &Engine, status: &mut [i64; 3], stop: &Ato
         Some(Fault::Overflow(o)) => (3, o.id_a.min(o.id_b)),
     };
     // Highest code wins, then the lowest id: the same report on any rank count.
-    status[ST_FAULT] = if code == 0 { 0 } else { (code << 32) | (u32::MAX - id) as i64 };
+    status[ST_FAULT] = if code == 0 {
+        0
+    } else {
+        (code << 32) | (u32::MAX - id) as i64
+    };
     status[ST_SIGNAL] = stop.load(Ordering::Relaxed) as i64;
     status[ST_IO] = io_err.is_some() as i64;
     t.max_i64(status);
     if status[ST_IO] != 0 {
         let mine = io_err.take().map_or(Ok(()), Err);
-        let msg = agree(t, mine).err().unwrap_or_else(|| "output failed on another rank".into());
+        let msg = agree(t, mine)
+            .err()
+            .unwrap_or_else(|| "output failed on another rank".into());
         return Err(Failure::Io(format!("step {}: {msg}", e.step)));
     }
     if status[ST_FAULT] == 0 {
@@ -437,7 +547,13 @@ fn check_status(t: &dyn Transport, e: &Engine, status: &mut [i64; 3], stop: &Ato
     Err(Failure::Unstable(msg))
 }
 
-fn sample_if_due(t: &dyn Transport, e: &mut Engine, ob: &mut Observer, out: &Option<RunOutput>, step: u64) -> Result<(), Failure> {
+fn sample_if_due(
+    t: &dyn Transport,
+    e: &mut Engine,
+    ob: &mut Observer,
+    out: &Option<RunOutput>,
+    step: u64,
+) -> Result<(), Failure> {
     if let Some((_, _, every)) = ob.spec.rdf {
         if step >= ob.spec.first && step % every == 0 {
             let mut local = Vec::with_capacity(3 * e.p.n_local);
@@ -475,9 +591,17 @@ fn sample_if_due(t: &dyn Transport, e: &mut Engine, ob: &mut Observer, out: &Opt
                 best = (v2, e.p.id[i]);
             }
         }
-        let mut key = [if best.0 >= 0.0 { best.0.to_bits() as i64 } else { -1 }];
+        let mut key = [if best.0 >= 0.0 {
+            best.0.to_bits() as i64
+        } else {
+            -1
+        }];
         t.max_i64(&mut key);
-        let mut who = [if key[0] >= 0 && best.0.to_bits() as i64 == key[0] { -(best.1 as i64) } else { i64::MIN }];
+        let mut who = [if key[0] >= 0 && best.0.to_bits() as i64 == key[0] {
+            -(best.1 as i64)
+        } else {
+            i64::MIN
+        }];
         t.max_i64(&mut who);
         let speed = f64::from_bits(key[0].max(0) as u64).sqrt();
         return Err(Failure::Unstable(format!(
@@ -518,7 +642,9 @@ fn finish_unstable(
             let _ = out.snapshot(e.step, e.step as f64 * dt, &s);
         }
         let _ = out.file.set_attr_str("/parameters", "status", "unstable");
-        let _ = out.file.set_attr_i64("/parameters", "final_step", e.step as i64);
+        let _ = out
+            .file
+            .set_attr_i64("/parameters", "final_step", e.step as i64);
         out.flush().map_err(Failure::Io)?;
     }
     Ok(())
@@ -527,7 +653,12 @@ fn finish_unstable(
 const SNAP_WORDS: usize = 11;
 
 /// Whole-system particle state on rank 0, sorted by id (None elsewhere).
-fn gather_snapshot(t: &dyn Transport, e: &Engine, rows: &mut Vec<f64>, gathered: &mut Vec<f64>) -> Option<Snapshot> {
+fn gather_snapshot(
+    t: &dyn Transport,
+    e: &Engine,
+    rows: &mut Vec<f64>,
+    gathered: &mut Vec<f64>,
+) -> Option<Snapshot> {
     rows.clear();
     let p = &e.p;
     for i in 0..p.n_local {
@@ -576,7 +707,16 @@ fn write_checkpoint(
     let width = checkpoint::FIXED_WORDS + e.p.extra_stride;
     let r = if t.rank() == 0 {
         let sorted = checkpoint::sort_rows(gathered, width);
-        checkpoint::write(path, e.step, wall, t.size(), &sorted, width, &ob.to_state(), resolved)
+        checkpoint::write(
+            path,
+            e.step,
+            wall,
+            t.size(),
+            &sorted,
+            width,
+            &ob.to_state(),
+            resolved,
+        )
     } else {
         Ok(())
     };
@@ -589,7 +729,12 @@ fn headline_text(ob: &Observer) -> String {
     }
     ob.headlines()
         .iter()
-        .filter(|(n, _)| matches!(*n, "temperature" | "viscosity" | "diffusion" | "drag_x" | "streaming_velocity"))
+        .filter(|(n, _)| {
+            matches!(
+                *n,
+                "temperature" | "viscosity" | "diffusion" | "drag_x" | "streaming_velocity"
+            )
+        })
         .map(|(n, e)| format!("{n} = {}", fmt_est(e)))
         .collect::<Vec<_>>()
         .join("  ")
@@ -602,10 +747,17 @@ pub fn fmt_est(e: &Estimate) -> String {
     format!("{:.5} +- {:.5}", e.mean, e.stderr)
 }
 
-fn record_history(out: &RunOutput, ob: &Observer, step: u64, time: f64, wall: f64) -> Result<(), Failure> {
+fn record_history(
+    out: &RunOutput,
+    ob: &Observer,
+    step: u64,
+    time: f64,
+    wall: f64,
+) -> Result<(), Failure> {
     for (name, e) in ob.headlines() {
         if e.mean.is_finite() {
-            out.history(name, step, time, wall, &e).map_err(Failure::Io)?;
+            out.history(name, step, time, wall, &e)
+                .map_err(Failure::Io)?;
         }
     }
     Ok(())
@@ -671,7 +823,10 @@ fn print_startup(scene: &Scene, e: &Engine, ob: &Observer, counts: &[f64], start
     }
     println!("  on: {}", terms.join(", "));
     let s = &ob.spec;
-    let mut obs = vec![format!("temperature (every {} steps from step {})", s.every, s.first)];
+    let mut obs = vec![format!(
+        "temperature (every {} steps from step {})",
+        s.every, s.first
+    )];
     if s.momentum {
         obs.push("momentum".into());
     }
@@ -682,7 +837,10 @@ fn print_startup(scene: &Scene, e: &Engine, ob: &Observer, counts: &[f64], start
         obs.push("streaming velocity".into());
     }
     if let Some((axis, bins)) = s.profile {
-        obs.push(format!("profile along {} ({bins} bins)", ["x", "y", "z"][axis]));
+        obs.push(format!(
+            "profile along {} ({bins} bins)",
+            ["x", "y", "z"][axis]
+        ));
     }
     if s.viscosity.is_some() {
         obs.push("viscosity fit".into());
@@ -718,20 +876,32 @@ fn print_history(h: &[(f64, f64, Vec<(&'static str, Estimate)>)]) {
     println!("error against run time (wall s, simulated t: stderr):");
     let names: Vec<&str> = h.last().unwrap().2.iter().map(|(n, _)| *n).collect();
     // At most six rows, spread over the run.
-    let pick: Vec<usize> = if h.len() <= 6 { (0..h.len()).collect() } else { (0..6).map(|k| k * (h.len() - 1) / 5).collect() };
+    let pick: Vec<usize> = if h.len() <= 6 {
+        (0..h.len()).collect()
+    } else {
+        (0..6).map(|k| k * (h.len() - 1) / 5).collect()
+    };
     for name in names {
         let cells: Vec<String> = pick
             .iter()
             .filter_map(|&k| {
                 let (w, t, es) = &h[k];
-                es.iter().find(|(n, _)| *n == name).map(|(_, e)| format!("{w:.1} s/t={t:.0}: {:.2e}", e.stderr))
+                es.iter()
+                    .find(|(n, _)| *n == name)
+                    .map(|(_, e)| format!("{w:.1} s/t={t:.0}: {:.2e}", e.stderr))
             })
             .collect();
         println!("  {name:<20} {}", cells.join("  "));
     }
 }
 
-fn print_results(scene: &Scene, ob: &Observer, heads: &[(&'static str, Estimate)], wall: f64, n_free: usize) {
+fn print_results(
+    scene: &Scene,
+    ob: &Observer,
+    heads: &[(&'static str, Estimate)],
+    wall: f64,
+    n_free: usize,
+) {
     println!("results (mean +- standard error, n_eff; wall {wall:.1} s):");
     for (name, e) in heads {
         println!("  {name:<20} {}  (n_eff {:.0})", fmt_est(e), e.n_eff);
@@ -752,6 +922,9 @@ fn print_results(scene: &Scene, ob: &Observer, heads: &[(&'static str, Estimate)
         );
     }
     if let Some(res) = ob.poiseuille_residual() {
-        println!("  Poiseuille fit: A = {:.6}, rms residual / u_max = {res:.4}", ob.amplitude.mean());
+        println!(
+            "  Poiseuille fit: A = {:.6}, rms residual / u_max = {res:.4}",
+            ob.amplitude.mean()
+        );
     }
 }

@@ -28,7 +28,9 @@ use crate::particles::{Particles, SortScratch};
 use crate::physics::external::BodyForces;
 use crate::physics::integrator::{Integrator, ModifiedVerlet};
 use crate::physics::pair::{Conservative, Dpd, Linear, PairForce, Power, QuarterPower};
-use crate::physics::pair_loop::{accumulate, CellList, NeighborList, Overflow, PairScratch, PairTables, FORCE_SCALE};
+use crate::physics::pair_loop::{
+    accumulate, CellList, NeighborList, Overflow, PairScratch, PairTables, FORCE_SCALE,
+};
 use crate::rng::PairRng;
 
 /// The pair force of a scene, chosen once so the loop is monomorphic.
@@ -78,7 +80,11 @@ pub struct SpeciesTable {
 pub enum Fault {
     Overflow(Overflow),
     Lost(LostParticle),
-    NonFinite { id: u32, what: &'static str, value: f64 },
+    NonFinite {
+        id: u32,
+        what: &'static str,
+        value: f64,
+    },
 }
 
 pub struct Engine {
@@ -150,7 +156,16 @@ impl Engine {
     }
 
     /// Builds the pair force for a thermostat choice.
-    pub fn make_pair(kind: &str, gamma: f64, k: f64, kt: f64, dt: f64, rc: f64, seed: u64, gaussian: bool) -> PairKind {
+    pub fn make_pair(
+        kind: &str,
+        gamma: f64,
+        k: f64,
+        kt: f64,
+        dt: f64,
+        rc: f64,
+        seed: u64,
+        gaussian: bool,
+    ) -> PairKind {
         let inv_rc = 1.0 / rc;
         if kind == "none" {
             return PairKind::Conservative(Conservative { inv_rc });
@@ -159,11 +174,35 @@ impl Engine {
         let sigma_dt = (2.0 * gamma * kt).sqrt() / dt.sqrt();
         let rng = PairRng::new(seed);
         if k == 1.0 {
-            PairKind::DpdLinear(Dpd { inv_rc, gamma, sigma_dt, envelope: Linear, rng, step: 0, gaussian })
+            PairKind::DpdLinear(Dpd {
+                inv_rc,
+                gamma,
+                sigma_dt,
+                envelope: Linear,
+                rng,
+                step: 0,
+                gaussian,
+            })
         } else if k == 0.25 {
-            PairKind::DpdQuarter(Dpd { inv_rc, gamma, sigma_dt, envelope: QuarterPower, rng, step: 0, gaussian })
+            PairKind::DpdQuarter(Dpd {
+                inv_rc,
+                gamma,
+                sigma_dt,
+                envelope: QuarterPower,
+                rng,
+                step: 0,
+                gaussian,
+            })
         } else {
-            PairKind::DpdPower(Dpd { inv_rc, gamma, sigma_dt, envelope: Power(k), rng, step: 0, gaussian })
+            PairKind::DpdPower(Dpd {
+                inv_rc,
+                gamma,
+                sigma_dt,
+                envelope: Power(k),
+                rng,
+                step: 0,
+                gaussian,
+            })
         }
     }
 
@@ -187,7 +226,8 @@ impl Engine {
 
     /// One full step t -> t + dt (see the module doc for the order).
     pub fn step(&mut self, t: &dyn Transport) {
-        self.integrator.first_half(&mut self.p, &self.species.inv_mass, &self.species.frozen);
+        self.integrator
+            .first_half(&mut self.p, &self.species.inv_mass, &self.species.frozen);
         for i in 0..self.p.n_local {
             self.bx.wrap(&mut self.p.x[i], &mut self.p.image[i]);
         }
@@ -195,11 +235,16 @@ impl Engine {
         if self.list_expired(t) {
             self.rebuild(t);
         } else {
-            let vt = if self.pair.needs_velocity() { Some(&mut self.p.vt[..]) } else { None };
+            let vt = if self.pair.needs_velocity() {
+                Some(&mut self.p.vt[..])
+            } else {
+                None
+            };
             self.halo.forward(t, &mut self.p.x, vt);
         }
         self.compute_forces();
-        self.integrator.second_half(&mut self.p, &self.species.inv_mass, &self.species.frozen);
+        self.integrator
+            .second_half(&mut self.p, &self.species.inv_mass, &self.species.frozen);
         self.check_finite();
     }
 
@@ -231,8 +276,21 @@ impl Engine {
         if self.pair.needs_velocity() {
             self.halo.forward(t, &mut self.p.vt, None);
         }
-        self.cells.build(&self.dec, &self.p, &self.scratch.cell_of, self.halo.ghosts_left, self.halo.ghosts_right);
-        self.nlist.build(&self.cells, &self.bx, self.rc, self.skin, &self.p, &mut self.pair_scratch);
+        self.cells.build(
+            &self.dec,
+            &self.p,
+            &self.scratch.cell_of,
+            self.halo.ghosts_left,
+            self.halo.ghosts_right,
+        );
+        self.nlist.build(
+            &self.cells,
+            &self.bx,
+            self.rc,
+            self.skin,
+            &self.p,
+            &mut self.pair_scratch,
+        );
         self.x_built.clear();
         self.x_built.extend_from_slice(&self.p.x[..self.p.n_local]);
         self.built = true;
@@ -247,7 +305,8 @@ impl Engine {
             let c = self.dec.cell_index(self.dec.local_column(x[0]), x);
             self.scratch.cell_of.push(c as u32);
         }
-        self.p.sort_by_key(self.dec.n_ext_cells(), &mut self.scratch);
+        self.p
+            .sort_by_key(self.dec.n_ext_cells(), &mut self.scratch);
         // cell_of now must follow the new order: it is the sorted key sequence.
         let count = &self.scratch.count;
         let cell_of = &mut self.scratch.cell_of;
@@ -271,7 +330,14 @@ impl Engine {
         self.acc.clear();
         self.acc.resize(n, [0; 3]);
         self.pair.set_step(self.step);
-        let (cells, bx, rc, tables, p, acc) = (&self.nlist, &self.bx, self.rc, &self.tables, &self.p, &mut self.acc[..]);
+        let (cells, bx, rc, tables, p, acc) = (
+            &self.nlist,
+            &self.bx,
+            self.rc,
+            &self.tables,
+            &self.p,
+            &mut self.acc[..],
+        );
         let sc = &mut self.pair_scratch;
         let overflow = match &self.pair {
             PairKind::Conservative(f) => accumulate(f, cells, bx, rc, tables, p, acc, sc),
@@ -306,7 +372,11 @@ impl Engine {
             let v = self.p.v[i];
             let s = v[0] + v[1] + v[2];
             if !s.is_finite() {
-                self.fault = Some(Fault::NonFinite { id: self.p.id[i], what: "velocity", value: s });
+                self.fault = Some(Fault::NonFinite {
+                    id: self.p.id[i],
+                    what: "velocity",
+                    value: s,
+                });
                 return;
             }
         }
@@ -328,27 +398,48 @@ impl Engine {
 mod tests {
     use super::*;
     use crate::comm::local::LocalTransport;
-    use crate::physics::init::initial_state;
     use crate::particles::NO_BODY;
+    use crate::physics::init::initial_state;
 
     fn engine(l: [f64; 3], n: usize, k: f64) -> Engine {
         let bx = SimBox::new(l);
-        let skin = (l.iter().cloned().fold(f64::INFINITY, f64::min) / 3.0 - 1.0).clamp(0.0, 0.3) * 0.999;
+        let skin =
+            (l.iter().cloned().fold(f64::INFINITY, f64::min) / 3.0 - 1.0).clamp(0.0, 0.3) * 0.999;
         let dec = Decomposition::new(&bx, 1.0 + skin, 0, 1);
         let mut p = Particles::with_capacity(n, 0);
         for q in initial_state(&[], n, &bx, 1.0, &[1.0], &[false], 3) {
             p.push_local(q.id, 0, NO_BODY, q.x, q.v, q.v, [0.0; 3], [0; 3], &[]);
         }
-        let species = SpeciesTable { mass: vec![1.0], inv_mass: vec![1.0], frozen: vec![false] };
+        let species = SpeciesTable {
+            mass: vec![1.0],
+            inv_mass: vec![1.0],
+            frozen: vec![false],
+        };
         let pair = Engine::make_pair("dpd", 4.5, k, 1.0, 0.01, 1.0, 9, false);
         let body = BodyForces::new(vec![[0.0; 3]], &[false], None);
-        Engine::new(bx, dec, 1.0, p, species, &[25.0], pair, body, 0.01, 0.65, skin)
+        Engine::new(
+            bx,
+            dec,
+            1.0,
+            p,
+            species,
+            &[25.0],
+            pair,
+            body,
+            0.01,
+            0.65,
+            skin,
+        )
     }
 
     /// The cell/ghost pair loop gives exactly the fixed-point forces of an all-pairs loop.
     #[test]
     fn pair_loop_matches_all_pairs_bit_for_bit() {
-        for (l, k) in [([6.0, 5.0, 7.0], 1.0), ([3.0, 3.5, 4.0], 0.25), ([8.0, 6.0, 5.0], 0.5)] {
+        for (l, k) in [
+            ([6.0, 5.0, 7.0], 1.0),
+            ([3.0, 3.5, 4.0], 0.25),
+            ([8.0, 6.0, 5.0], 0.5),
+        ] {
             let n = (3.0 * l[0] * l[1] * l[2]) as usize;
             let mut e = engine(l, n, k);
             let t = LocalTransport;
@@ -363,7 +454,11 @@ mod tests {
                     if r2 >= 1.0 {
                         continue;
                     }
-                    let dv = [p.vt[i][0] - p.vt[j][0], p.vt[i][1] - p.vt[j][1], p.vt[i][2] - p.vt[j][2]];
+                    let dv = [
+                        p.vt[i][0] - p.vt[j][0],
+                        p.vt[i][1] - p.vt[j][1],
+                        p.vt[i][2] - p.vt[j][2],
+                    ];
                     let dd = d[0] * dv[0] + d[1] * dv[1] + d[2] * dv[2];
                     let (lo, hi) = (p.id[i].min(p.id[j]), p.id[i].max(p.id[j]));
                     let s = match &e.pair {
@@ -390,7 +485,11 @@ mod tests {
         let mut e = engine([6.0, 6.0, 6.0], 648, 1.0);
         let t = LocalTransport;
         e.refresh_forces(&t);
-        let p0: [f64; 3] = (0..3).map(|c| e.p.v.iter().map(|v| v[c]).sum::<f64>()).collect::<Vec<_>>().try_into().unwrap();
+        let p0: [f64; 3] = (0..3)
+            .map(|c| e.p.v.iter().map(|v| v[c]).sum::<f64>())
+            .collect::<Vec<_>>()
+            .try_into()
+            .unwrap();
         for _ in 0..500 {
             e.step(&t);
             assert_eq!(e.fixed_point_force_sum(), [0, 0, 0]);

@@ -17,12 +17,21 @@ steps = 20
 
 /// The error line dpd-par printed (mpirun adds its own banner; we want exactly one line).
 fn error_lines(o: &std::process::Output) -> Vec<String> {
-    stderr(o).lines().filter(|l| l.starts_with("error:") || l.starts_with("unstable:")).map(str::to_string).collect()
+    stderr(o)
+        .lines()
+        .filter(|l| l.starts_with("error:") || l.starts_with("unstable:"))
+        .map(str::to_string)
+        .collect()
 }
 
 fn expect_input_error(ranks: usize, args: &[&str], must_contain: &[&str]) {
     let o = run(ranks, args);
-    assert_eq!(o.status.code(), Some(2), "{args:?} on {ranks}: {}", stderr(&o));
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{args:?} on {ranks}: {}",
+        stderr(&o)
+    );
     let lines = error_lines(&o);
     assert_eq!(lines.len(), 1, "{args:?}: {}", stderr(&o));
     for m in must_contain {
@@ -45,18 +54,52 @@ fn every_bad_input_gets_one_clear_line_and_exit_2() {
         &format!("{GOOD}[[species]]\nname = \"s\"\nfrozen = true\n[[particles]]\nspecies = \"s\"\nposition = [6.5, 1, 1]\n"),
     );
     let cases: Vec<(Vec<&str>, Vec<&str>)> = vec![
-        (vec![bad_toml.to_str().unwrap()], vec!["bad.toml", "malformed TOML", "line 1"]),
-        (vec![g, "--set", "run.colour=3"], vec!["good.toml", "'run.colour'", "unknown key"]),
-        (vec![g, "--set", "run.dt=\"big\""], vec!["'run.dt'", "\"big\"", "must be a number"]),
+        (
+            vec![bad_toml.to_str().unwrap()],
+            vec!["bad.toml", "malformed TOML", "line 1"],
+        ),
+        (
+            vec![g, "--set", "run.colour=3"],
+            vec!["good.toml", "'run.colour'", "unknown key"],
+        ),
+        (
+            vec![g, "--set", "run.dt=\"big\""],
+            vec!["'run.dt'", "\"big\"", "must be a number"],
+        ),
         (vec![g, "--set", "run.dt=0"], vec!["'run.dt'", "= 0", "> 0"]),
-        (vec![g, "--set", "fluid.density=-3"], vec!["'fluid.density'", "-3", "> 0"]),
+        (
+            vec![g, "--set", "fluid.density=-3"],
+            vec!["'fluid.density'", "-3", "> 0"],
+        ),
         (vec![g, "--set", "fluid.rc=0"], vec!["'fluid.rc'", "> 0"]),
-        (vec![g, "--set", "box.length=[6,-6,6]"], vec!["'box.length'", "at least 3 rc"]),
-        (vec![outside.to_str().unwrap()], vec!["'particles[0].position'", "[6.5, 1.0, 1.0]", "inside the box"]),
-        (vec![g, "--output", "/nonexistent-dir/x.h5"], vec!["'output.file'", "/nonexistent-dir/x.h5", "cannot create"]),
-        (vec!["/nonexistent-scene.toml"], vec!["/nonexistent-scene.toml", "cannot read scene file"]),
-        (vec![g, "--set", "thermostat.kind=lowe"], vec!["'thermostat.kind'", "\"lowe\"", "one of"]),
-        (vec![g, "--restart", "/nonexistent.checkpoint.h5"], vec!["/nonexistent.checkpoint.h5"]),
+        (
+            vec![g, "--set", "box.length=[6,-6,6]"],
+            vec!["'box.length'", "at least 3 rc"],
+        ),
+        (
+            vec![outside.to_str().unwrap()],
+            vec![
+                "'particles[0].position'",
+                "[6.5, 1.0, 1.0]",
+                "inside the box",
+            ],
+        ),
+        (
+            vec![g, "--output", "/nonexistent-dir/x.h5"],
+            vec!["'output.file'", "/nonexistent-dir/x.h5", "cannot create"],
+        ),
+        (
+            vec!["/nonexistent-scene.toml"],
+            vec!["/nonexistent-scene.toml", "cannot read scene file"],
+        ),
+        (
+            vec![g, "--set", "thermostat.kind=lowe"],
+            vec!["'thermostat.kind'", "\"lowe\"", "one of"],
+        ),
+        (
+            vec![g, "--restart", "/nonexistent.checkpoint.h5"],
+            vec!["/nonexistent.checkpoint.h5"],
+        ),
     ];
     for ranks in [1, 2] {
         for (args, must) in &cases {
@@ -74,7 +117,11 @@ fn box_too_small_for_the_rank_count_names_the_largest_usable_count() {
     let dir = scratch("ranks");
     let scene = write(&dir, "s.toml", &GOOD.replace("[6, 6, 6]", "[3, 6, 6]"));
     let out = dir.join("o.h5");
-    expect_input_error(4, &[scene.to_str().unwrap(), "--output", out.to_str().unwrap()], &["'box.length'", "4 ranks", "largest usable rank count is 3"]);
+    expect_input_error(
+        4,
+        &[scene.to_str().unwrap(), "--output", out.to_str().unwrap()],
+        &["'box.length'", "4 ranks", "largest usable rank count is 3"],
+    );
 }
 
 #[test]
@@ -82,9 +129,20 @@ fn check_validates_without_running() {
     let dir = scratch("check");
     let scene = write(&dir, "s.toml", GOOD);
     let out = dir.join("never.h5");
-    let text = run_ok(1, &[scene.to_str().unwrap(), "--check", "--output", out.to_str().unwrap()]);
+    let text = run_ok(
+        1,
+        &[
+            scene.to_str().unwrap(),
+            "--check",
+            "--output",
+            out.to_str().unwrap(),
+        ],
+    );
     assert!(text.contains("valid for 1 rank"));
-    assert!(text.contains("[run]") && text.contains("lambda = 0.65"), "{text}");
+    assert!(
+        text.contains("[run]") && text.contains("lambda = 0.65"),
+        "{text}"
+    );
     assert!(!out.exists());
 }
 
@@ -95,14 +153,26 @@ fn instability_stops_with_step_particle_hint_and_a_readable_file() {
     for ranks in [1, 2] {
         let out = dir.join(format!("u{ranks}.h5"));
         // A huge time step with a stiff repulsion blows up within a few steps.
-        let o = run(ranks, &[scene.to_str().unwrap(), "--set", "run.dt=0.5", "--set", "fluid.a=5000", "--output", out.to_str().unwrap()]);
+        let o = run(
+            ranks,
+            &[
+                scene.to_str().unwrap(),
+                "--set",
+                "run.dt=0.5",
+                "--set",
+                "fluid.a=5000",
+                "--output",
+                out.to_str().unwrap(),
+            ],
+        );
         assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
         let lines = error_lines(&o);
         assert_eq!(lines.len(), 1, "{}", stderr(&o));
         let l = &lines[0];
         assert!(l.starts_with("unstable: step "), "{l}");
         assert!(l.contains("particle") && l.contains("hint:"), "{l}");
-        let f = dpd_par::output::h5::H5File::open_read(&out).expect("file readable after instability");
+        let f =
+            dpd_par::output::h5::H5File::open_read(&out).expect("file readable after instability");
         assert_eq!(f.get_attr_str("/parameters", "status").unwrap(), "unstable");
         assert!(f.exists("/particles/all/position/value"));
     }
@@ -114,12 +184,24 @@ fn a_pair_force_beyond_the_fixed_point_range_is_reported() {
     let scene = write(&dir, "s.toml", GOOD);
     for ranks in [1, 2] {
         let out = dir.join(format!("o{ranks}.h5"));
-        let o = run(ranks, &[scene.to_str().unwrap(), "--set", "fluid.a=1e14", "--output", out.to_str().unwrap()]);
+        let o = run(
+            ranks,
+            &[
+                scene.to_str().unwrap(),
+                "--set",
+                "fluid.a=1e14",
+                "--output",
+                out.to_str().unwrap(),
+            ],
+        );
         assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
         let lines = error_lines(&o);
         assert_eq!(lines.len(), 1, "{}", stderr(&o));
-        assert!(lines[0].contains("beyond the fixed-point range") && lines[0].contains("particle"), "{}", lines[0]);
+        assert!(
+            lines[0].contains("beyond the fixed-point range") && lines[0].contains("particle"),
+            "{}",
+            lines[0]
+        );
         assert!(dpd_par::output::h5::H5File::open_read(&out).is_ok());
     }
 }
-

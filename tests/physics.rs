@@ -30,7 +30,15 @@ fn fluid6_temperature_is_within_one_percent_and_momentum_is_conserved() {
     let dir = scratch("fluid6");
     let scene = write(&dir, "s.toml", FLUID6);
     let out = dir.join("f6.h5");
-    run_ok(2, &[scene.to_str().unwrap(), "--quiet", "--output", out.to_str().unwrap()]);
+    run_ok(
+        2,
+        &[
+            scene.to_str().unwrap(),
+            "--quiet",
+            "--output",
+            out.to_str().unwrap(),
+        ],
+    );
     let (t, err) = result(&out, "temperature");
     assert!(err > 0.0 && err < 0.003, "stderr {err}");
     assert!((t - 1.0).abs() < 0.01, "<kBT> = {t} +- {err}");
@@ -44,9 +52,23 @@ fn fluid6_temperature_is_within_one_percent_and_momentum_is_conserved() {
 fn k_quarter_runs_hotter_viscous_fluid_without_drift() {
     // Fluid 7 (k = 0.25) at the same dt: stable, temperature within 2 %.
     let dir = scratch("fluid7");
-    let scene = write(&dir, "s.toml", &FLUID6.replace("k = 1.0", "k = 0.25").replace("steps = 8000", "steps = 4000"));
+    let scene = write(
+        &dir,
+        "s.toml",
+        &FLUID6
+            .replace("k = 1.0", "k = 0.25")
+            .replace("steps = 8000", "steps = 4000"),
+    );
     let out = dir.join("f7.h5");
-    run_ok(1, &[scene.to_str().unwrap(), "--quiet", "--output", out.to_str().unwrap()]);
+    run_ok(
+        1,
+        &[
+            scene.to_str().unwrap(),
+            "--quiet",
+            "--output",
+            out.to_str().unwrap(),
+        ],
+    );
     let (t, err) = result(&out, "temperature");
     assert!((t - 1.0).abs() < 0.02, "<kBT> = {t} +- {err}");
 }
@@ -60,7 +82,15 @@ fn snapshots_rdf_msd_and_profile_are_written() {
     );
     let scene = write(&dir, "s.toml", &text);
     let out = dir.join("c.h5");
-    run_ok(2, &[scene.to_str().unwrap(), "--quiet", "--output", out.to_str().unwrap()]);
+    run_ok(
+        2,
+        &[
+            scene.to_str().unwrap(),
+            "--quiet",
+            "--output",
+            out.to_str().unwrap(),
+        ],
+    );
     // Frames at 500, 1000, 1500 and the final 2000.
     let steps = read_i64(&out, "/particles/all/position/step");
     assert_eq!(steps, vec![500, 1000, 1500, 2000]);
@@ -70,7 +100,10 @@ fn snapshots_rdf_msd_and_profile_are_written() {
     }
     assert!(g[0] < 0.8, "no correlation hole at r -> 0: {g:?}");
     let msd = read_f64(&out, "/msd/msd");
-    assert!(msd.windows(2).all(|w| w[1] >= w[0]), "MSD not monotonic: {msd:?}");
+    assert!(
+        msd.windows(2).all(|w| w[1] >= w[0]),
+        "MSD not monotonic: {msd:?}"
+    );
     let (d, de) = result(&out, "diffusion");
     assert!(d > 0.2 && d < 0.4 && de > 0.0, "D = {d} +- {de}");
     let rho = read_f64(&out, "/profile/density");

@@ -94,8 +94,14 @@ fn compare_ranks(scene_text: &str, tag: &str, ranks: &[usize]) {
                 assert_eq!(r.2, state.2, "{tag}: ids differ on {n} ranks");
                 let first_x = r.0.iter().zip(&state.0).position(|(a, b)| a != b);
                 let first_v = r.1.iter().zip(&state.1).position(|(a, b)| a != b);
-                assert!(first_x.is_none(), "{tag}: positions differ on {n} ranks at word {first_x:?}");
-                assert!(first_v.is_none(), "{tag}: velocities differ on {n} ranks at word {first_v:?}");
+                assert!(
+                    first_x.is_none(),
+                    "{tag}: positions differ on {n} ranks at word {first_x:?}"
+                );
+                assert!(
+                    first_v.is_none(),
+                    "{tag}: velocities differ on {n} ranks at word {first_v:?}"
+                );
             }
         }
     }
@@ -118,8 +124,30 @@ fn trajectories_do_move_and_depend_on_the_seed() {
     let scene = write(&dir, "scene.toml", FLUID);
     let a = dir.join("a.h5");
     let b = dir.join("b.h5");
-    run_ok(1, &[scene.to_str().unwrap(), "--quiet", "--steps", "50", "--output", a.to_str().unwrap()]);
-    run_ok(1, &[scene.to_str().unwrap(), "--quiet", "--steps", "50", "--set", "run.seed=2025", "--output", b.to_str().unwrap()]);
+    run_ok(
+        1,
+        &[
+            scene.to_str().unwrap(),
+            "--quiet",
+            "--steps",
+            "50",
+            "--output",
+            a.to_str().unwrap(),
+        ],
+    );
+    run_ok(
+        1,
+        &[
+            scene.to_str().unwrap(),
+            "--quiet",
+            "--steps",
+            "50",
+            "--set",
+            "run.seed=2025",
+            "--output",
+            b.to_str().unwrap(),
+        ],
+    );
     let (xa, _, _) = final_state_bits(&a);
     let (xb, _, _) = final_state_bits(&b);
     assert_ne!(xa, xb);
@@ -134,8 +162,23 @@ fn the_neighbour_list_skin_changes_no_bit() {
     for skin in ["0.0", "0.5"] {
         let out = dir.join(format!("s{skin}.h5"));
         let set = format!("run.skin={skin}");
-        run_ok(1, &[scene.to_str().unwrap(), "--quiet", "--steps", "300", "--set", &set, "--output", out.to_str().unwrap()]);
+        run_ok(
+            1,
+            &[
+                scene.to_str().unwrap(),
+                "--quiet",
+                "--steps",
+                "300",
+                "--set",
+                &set,
+                "--output",
+                out.to_str().unwrap(),
+            ],
+        );
         states.push(final_state_bits(&out));
     }
-    assert!(states[0] == states[1], "trajectory depends on the Verlet skin");
+    assert!(
+        states[0] == states[1],
+        "trajectory depends on the Verlet skin"
+    );
 }

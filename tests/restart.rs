@@ -47,22 +47,60 @@ fn restart_on_other_rank_counts_is_byte_identical() {
     let first = dir.join("first.h5");
     let ckpt = dir.join("state.checkpoint.h5");
     let ck = format!("output.checkpoint={:?}", ckpt.to_str().unwrap());
-    run_ok(2, &[scene, "--quiet", "--steps", "500", "--set", "output.checkpoint_every=500", "--set", &ck, "--output", first.to_str().unwrap()]);
+    run_ok(
+        2,
+        &[
+            scene,
+            "--quiet",
+            "--steps",
+            "500",
+            "--set",
+            "output.checkpoint_every=500",
+            "--set",
+            &ck,
+            "--output",
+            first.to_str().unwrap(),
+        ],
+    );
     assert!(ckpt.exists(), "no checkpoint written");
     for n in [3, 1] {
         let second = dir.join(format!("second{n}.h5"));
-        run_ok(n, &[scene, "--quiet", "--restart", ckpt.to_str().unwrap(), "--steps", "1000", "--output", second.to_str().unwrap()]);
+        run_ok(
+            n,
+            &[
+                scene,
+                "--quiet",
+                "--restart",
+                ckpt.to_str().unwrap(),
+                "--steps",
+                "1000",
+                "--output",
+                second.to_str().unwrap(),
+            ],
+        );
         let state = final_state_bits(&second);
         assert_eq!(reference.2, state.2);
-        assert!(reference.0 == state.0, "positions differ after restart on {n} ranks");
-        assert!(reference.1 == state.1, "velocities differ after restart on {n} ranks");
+        assert!(
+            reference.0 == state.0,
+            "positions differ after restart on {n} ranks"
+        );
+        assert!(
+            reference.1 == state.1,
+            "velocities differ after restart on {n} ranks"
+        );
         // Observable accumulators continue too: the sample count matches the full run.
         let (t_full, _) = result(&full, "temperature");
         let (t_rest, _) = result(&second, "temperature");
-        assert!((t_full - t_rest).abs() < 1e-9, "temperature {t_full} vs {t_rest}");
+        assert!(
+            (t_full - t_rest).abs() < 1e-9,
+            "temperature {t_full} vs {t_rest}"
+        );
         let (d_full, _) = result(&full, "diffusion");
         let (d_rest, _) = result(&second, "diffusion");
-        assert!((d_full - d_rest).abs() < 1e-9, "diffusion {d_full} vs {d_rest}");
+        assert!(
+            (d_full - d_rest).abs() < 1e-9,
+            "diffusion {d_full} vs {d_rest}"
+        );
     }
 }
 
@@ -73,7 +111,13 @@ fn sigterm_writes_a_checkpoint_and_exits_cleanly() {
     let out = dir.join("sig.h5");
     let ckpt = dir.join("sig.checkpoint.h5");
     let mut child = Command::new(bin())
-        .args([scene.to_str().unwrap(), "--steps", "100000000", "--output", out.to_str().unwrap()])
+        .args([
+            scene.to_str().unwrap(),
+            "--steps",
+            "100000000",
+            "--output",
+            out.to_str().unwrap(),
+        ])
         .env("HDF5_USE_FILE_LOCKING", "FALSE")
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -81,17 +125,28 @@ fn sigterm_writes_a_checkpoint_and_exits_cleanly() {
         .unwrap();
     std::thread::sleep(Duration::from_millis(1500));
     let pid = child.id().to_string();
-    assert!(Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
+    assert!(Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .unwrap()
+        .success());
     let t0 = Instant::now();
     let status = loop {
         if let Some(s) = child.try_wait().unwrap() {
             break s;
         }
-        assert!(t0.elapsed() < Duration::from_secs(30), "did not stop after SIGTERM");
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "did not stop after SIGTERM"
+        );
         std::thread::sleep(Duration::from_millis(50));
     };
     let o = child.wait_with_output().unwrap();
-    assert!(status.success(), "exit {status:?}: {}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        status.success(),
+        "exit {status:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     assert!(String::from_utf8_lossy(&o.stdout).contains("interrupted at step"));
     assert!(ckpt.exists());
     // The output is complete and readable, and the checkpoint restarts.
@@ -103,5 +158,17 @@ fn sigterm_writes_a_checkpoint_and_exits_cleanly() {
         f.get_attr_i64("/checkpoint", "step").unwrap()
     };
     let target = (step + 20).to_string();
-    run_ok(1, &[scene.to_str().unwrap(), "--quiet", "--restart", ckpt.to_str().unwrap(), "--steps", &target, "--output", more.to_str().unwrap()]);
+    run_ok(
+        1,
+        &[
+            scene.to_str().unwrap(),
+            "--quiet",
+            "--restart",
+            ckpt.to_str().unwrap(),
+            "--steps",
+            &target,
+            "--output",
+            more.to_str().unwrap(),
+        ],
+    );
 }

@@ -41,7 +41,12 @@ impl Halo {
     /// Migration. Returns the first particle that could not be placed (it stays here; the
     /// caller turns it into an instability error after the collective calls completed).
     #[inline(never)]
-    pub fn exchange(&mut self, t: &dyn Transport, p: &mut Particles, dec: &Decomposition) -> Option<LostParticle> {
+    pub fn exchange(
+        &mut self,
+        t: &dyn Transport,
+        p: &mut Particles,
+        dec: &Decomposition,
+    ) -> Option<LostParticle> {
         self.send_left.clear();
         self.send_right.clear();
         let mut lost = None;
@@ -59,7 +64,10 @@ impl Halo {
             } else if owner == right {
                 &mut self.send_right
             } else {
-                lost.get_or_insert(LostParticle { id: p.id[i], x: p.x[i] });
+                lost.get_or_insert(LostParticle {
+                    id: p.id[i],
+                    x: p.x[i],
+                });
                 i += 1;
                 continue;
             };
@@ -73,7 +81,12 @@ impl Halo {
             buf.extend_from_slice(&p.extra[i * stride..(i + 1) * stride]);
             p.swap_remove_local(i);
         }
-        t.shift(&self.send_left, &self.send_right, &mut self.recv_left, &mut self.recv_right);
+        t.shift(
+            &self.send_left,
+            &self.send_right,
+            &mut self.recv_left,
+            &mut self.recv_right,
+        );
         for buf in [&self.recv_left, &self.recv_right] {
             for r in buf.chunks_exact(MIGRATE_WORDS + stride) {
                 p.push_local(
@@ -95,13 +108,24 @@ impl Halo {
     /// Ghost creation. `first_col` and `last_col` are the owned index ranges of the first and
     /// last owned column (owned particles must be cell-sorted and ghosts cleared).
     #[inline(never)]
-    pub fn borders(&mut self, t: &dyn Transport, p: &mut Particles, first_col: (usize, usize), last_col: (usize, usize)) {
+    pub fn borders(
+        &mut self,
+        t: &dyn Transport,
+        p: &mut Particles,
+        first_col: (usize, usize),
+        last_col: (usize, usize),
+    ) {
         debug_assert_eq!(p.n_local, p.x.len());
         self.sent_left = first_col;
         self.sent_right = last_col;
         pack_ghosts(&mut self.send_left, p, first_col);
         pack_ghosts(&mut self.send_right, p, last_col);
-        t.shift(&self.send_left, &self.send_right, &mut self.recv_left, &mut self.recv_right);
+        t.shift(
+            &self.send_left,
+            &self.send_right,
+            &mut self.recv_left,
+            &mut self.recv_right,
+        );
         let a = p.n_total();
         unpack_ghosts(&self.recv_left, p);
         let b = p.n_total();
@@ -112,11 +136,19 @@ impl Halo {
 
     /// Copies per-particle fields (x, and v~ when given) of the sent owned particles into
     /// their ghost copies, in one message each way.
-    pub fn forward(&mut self, t: &dyn Transport, a: &mut [[f64; 3]], mut b: Option<&mut [[f64; 3]]>) {
+    pub fn forward(
+        &mut self,
+        t: &dyn Transport,
+        a: &mut [[f64; 3]],
+        mut b: Option<&mut [[f64; 3]]>,
+    ) {
         let w = if b.is_some() { 6 } else { 3 };
         self.send_left.clear();
         self.send_right.clear();
-        for (buf, range) in [(&mut self.send_left, self.sent_left), (&mut self.send_right, self.sent_right)] {
+        for (buf, range) in [
+            (&mut self.send_left, self.sent_left),
+            (&mut self.send_right, self.sent_right),
+        ] {
             for i in range.0..range.1 {
                 buf.extend_from_slice(&a[i]);
                 if let Some(b) = b.as_deref() {
@@ -125,10 +157,20 @@ impl Halo {
             }
         }
         // Ghost counts are known since borders, so no size exchange is needed.
-        self.recv_left.resize(w * (self.ghosts_left.1 - self.ghosts_left.0), 0.0);
-        self.recv_right.resize(w * (self.ghosts_right.1 - self.ghosts_right.0), 0.0);
-        t.shift_known(&self.send_left, &self.send_right, &mut self.recv_left, &mut self.recv_right);
-        for (buf, range) in [(&self.recv_left, self.ghosts_left), (&self.recv_right, self.ghosts_right)] {
+        self.recv_left
+            .resize(w * (self.ghosts_left.1 - self.ghosts_left.0), 0.0);
+        self.recv_right
+            .resize(w * (self.ghosts_right.1 - self.ghosts_right.0), 0.0);
+        t.shift_known(
+            &self.send_left,
+            &self.send_right,
+            &mut self.recv_left,
+            &mut self.recv_right,
+        );
+        for (buf, range) in [
+            (&self.recv_left, self.ghosts_left),
+            (&self.recv_right, self.ghosts_right),
+        ] {
             for (k, r) in buf.chunks_exact(w).enumerate() {
                 let i = range.0 + k;
                 a[i] = [r[0], r[1], r[2]];

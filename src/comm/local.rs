@@ -13,14 +13,26 @@ impl Transport for LocalTransport {
     fn size(&self) -> usize {
         1
     }
-    fn shift(&self, to_left: &[f64], to_right: &[f64], from_left: &mut Vec<f64>, from_right: &mut Vec<f64>) {
+    fn shift(
+        &self,
+        to_left: &[f64],
+        to_right: &[f64],
+        from_left: &mut Vec<f64>,
+        from_right: &mut Vec<f64>,
+    ) {
         // What goes left arrives from the right, and vice versa.
         from_right.clear();
         from_right.extend_from_slice(to_left);
         from_left.clear();
         from_left.extend_from_slice(to_right);
     }
-    fn shift_known(&self, to_left: &[f64], to_right: &[f64], from_left: &mut [f64], from_right: &mut [f64]) {
+    fn shift_known(
+        &self,
+        to_left: &[f64],
+        to_right: &[f64],
+        from_left: &mut [f64],
+        from_right: &mut [f64],
+    ) {
         from_right.copy_from_slice(to_left);
         from_left.copy_from_slice(to_right);
     }

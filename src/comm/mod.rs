@@ -13,10 +13,22 @@ pub trait Transport {
     fn size(&self) -> usize;
     /// Sends `to_left` to the left neighbour and `to_right` to the right one, and receives
     /// what the neighbours sent this way: `from_right` is what the right neighbour sent left.
-    fn shift(&self, to_left: &[f64], to_right: &[f64], from_left: &mut Vec<f64>, from_right: &mut Vec<f64>);
+    fn shift(
+        &self,
+        to_left: &[f64],
+        to_right: &[f64],
+        from_left: &mut Vec<f64>,
+        from_right: &mut Vec<f64>,
+    );
     /// `shift` when each side already knows how much it will receive (the buffers' lengths):
     /// one message each way, no size exchange.
-    fn shift_known(&self, to_left: &[f64], to_right: &[f64], from_left: &mut [f64], from_right: &mut [f64]);
+    fn shift_known(
+        &self,
+        to_left: &[f64],
+        to_right: &[f64],
+        from_left: &mut [f64],
+        from_right: &mut [f64],
+    );
     /// Element-wise sum over ranks, result on every rank.
     fn sum_f64(&self, buf: &mut [f64]);
     /// Element-wise maximum over ranks, result on every rank.

@@ -26,7 +26,13 @@ impl MpiTransport {
     pub fn new(world: SimpleCommunicator) -> Self {
         let rank = world.rank() as usize;
         let size = world.size() as usize;
-        MpiTransport { world, rank, size, scratch_f: Default::default(), scratch_i: Default::default() }
+        MpiTransport {
+            world,
+            rank,
+            size,
+            scratch_f: Default::default(),
+            scratch_i: Default::default(),
+        }
     }
 
     pub fn abort(&self, code: i32) -> ! {
@@ -43,14 +49,38 @@ impl Transport for MpiTransport {
         self.size
     }
 
-    fn shift(&self, to_left: &[f64], to_right: &[f64], from_left: &mut Vec<f64>, from_right: &mut Vec<f64>) {
-        let left = self.world.process_at_rank(((self.rank + self.size - 1) % self.size) as i32);
-        let right = self.world.process_at_rank(((self.rank + 1) % self.size) as i32);
+    fn shift(
+        &self,
+        to_left: &[f64],
+        to_right: &[f64],
+        from_left: &mut Vec<f64>,
+        from_right: &mut Vec<f64>,
+    ) {
+        let left = self
+            .world
+            .process_at_rank(((self.rank + self.size - 1) % self.size) as i32);
+        let right = self
+            .world
+            .process_at_rank(((self.rank + 1) % self.size) as i32);
         // Sizes first, so the receive buffers can be sized (capacity is kept between steps).
         let mut n_from_right: u64 = 0;
         let mut n_from_left: u64 = 0;
-        send_receive_into_with_tags(&(to_left.len() as u64), &left, TAG_LEFTWARD, &mut n_from_right, &right, TAG_LEFTWARD);
-        send_receive_into_with_tags(&(to_right.len() as u64), &right, TAG_RIGHTWARD, &mut n_from_left, &left, TAG_RIGHTWARD);
+        send_receive_into_with_tags(
+            &(to_left.len() as u64),
+            &left,
+            TAG_LEFTWARD,
+            &mut n_from_right,
+            &right,
+            TAG_LEFTWARD,
+        );
+        send_receive_into_with_tags(
+            &(to_right.len() as u64),
+            &right,
+            TAG_RIGHTWARD,
+            &mut n_from_left,
+            &left,
+            TAG_RIGHTWARD,
+        );
         from_left.clear();
         from_left.resize(n_from_left as usize, 0.0);
         from_right.clear();
@@ -58,14 +88,33 @@ impl Transport for MpiTransport {
         self.shift_known(to_left, to_right, from_left, from_right);
     }
 
-    fn shift_known(&self, to_left: &[f64], to_right: &[f64], from_left: &mut [f64], from_right: &mut [f64]) {
-        let left = self.world.process_at_rank(((self.rank + self.size - 1) % self.size) as i32);
-        let right = self.world.process_at_rank(((self.rank + 1) % self.size) as i32);
+    fn shift_known(
+        &self,
+        to_left: &[f64],
+        to_right: &[f64],
+        from_left: &mut [f64],
+        from_right: &mut [f64],
+    ) {
+        let left = self
+            .world
+            .process_at_rank(((self.rank + self.size - 1) % self.size) as i32);
+        let right = self
+            .world
+            .process_at_rank(((self.rank + 1) % self.size) as i32);
         mpi::request::scope(|scope| {
-            let _r1 = WaitGuard::from(right.immediate_receive_into_with_tag(scope, &mut from_right[..], TAG_LEFTWARD));
-            let _r2 = WaitGuard::from(left.immediate_receive_into_with_tag(scope, &mut from_left[..], TAG_RIGHTWARD));
+            let _r1 = WaitGuard::from(right.immediate_receive_into_with_tag(
+                scope,
+                &mut from_right[..],
+                TAG_LEFTWARD,
+            ));
+            let _r2 = WaitGuard::from(left.immediate_receive_into_with_tag(
+                scope,
+                &mut from_left[..],
+                TAG_RIGHTWARD,
+            ));
             let _s1 = WaitGuard::from(left.immediate_send_with_tag(scope, to_left, TAG_LEFTWARD));
-            let _s2 = WaitGuard::from(right.immediate_send_with_tag(scope, to_right, TAG_RIGHTWARD));
+            let _s2 =
+                WaitGuard::from(right.immediate_send_with_tag(scope, to_right, TAG_RIGHTWARD));
         });
     }
 
@@ -76,7 +125,8 @@ impl Transport for MpiTransport {
         let mut send = self.scratch_f.borrow_mut();
         send.clear();
         send.extend_from_slice(buf);
-        self.world.all_reduce_into(&send[..], buf, SystemOperation::sum());
+        self.world
+            .all_reduce_into(&send[..], buf, SystemOperation::sum());
     }
 
     fn max_i64(&self, buf: &mut [i64]) {
@@ -86,7 +136,8 @@ impl Transport for MpiTransport {
         let mut send = self.scratch_i.borrow_mut();
         send.clear();
         send.extend_from_slice(buf);
-        self.world.all_reduce_into(&send[..], buf, SystemOperation::max());
+        self.world
+            .all_reduce_into(&send[..], buf, SystemOperation::max());
     }
 
     fn gather_f64(&self, local: &[f64], out: &mut Vec<f64>) {

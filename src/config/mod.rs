@@ -124,7 +124,8 @@ pub struct Scene {
 
 impl Scene {
     pub fn n_fluid(&self) -> usize {
-        (self.density * self.box_length[0] * self.box_length[1] * self.box_length[2]).round() as usize
+        (self.density * self.box_length[0] * self.box_length[1] * self.box_length[2]).round()
+            as usize
     }
 
     pub fn to_toml(&self) -> String {
@@ -149,7 +150,8 @@ pub fn parse(file: &str, text: &str, sets: &[String]) -> Result<Scene, InputErro
         file: file.into(),
         key: String::new(),
         value: String::new(),
-        rule: format!("malformed TOML: {}", e.message().trim().replace('\n', "; ")) + &line_of(text, &e),
+        rule: format!("malformed TOML: {}", e.message().trim().replace('\n', "; "))
+            + &line_of(text, &e),
     })?;
     for s in sets {
         reader::apply_set(&mut root, s)?;
@@ -185,7 +187,10 @@ fn read_scene(r: &mut Reader) -> Result<Scene, InputError> {
             return Err(r.err(
                 "box.length",
                 &format!("{box_length:?}"),
-                format!("every side must be at least 3 rc = {} (side {k} is {l})", 3.0 * rc),
+                format!(
+                    "every side must be at least 3 rc = {} (side {k} is {l})",
+                    3.0 * rc
+                ),
             ));
         }
     }
@@ -204,7 +209,11 @@ fn read_scene(r: &mut Reader) -> Result<Scene, InputError> {
         let p = format!("species[{i}]");
         let name = r.string(&format!("{p}.name"), None)?;
         if species.iter().any(|s| s.name == name) {
-            return Err(r.err(&format!("{p}.name"), &format!("{name:?}"), "species names must be unique ('fluid' is taken)"));
+            return Err(r.err(
+                &format!("{p}.name"),
+                &format!("{name:?}"),
+                "species names must be unique ('fluid' is taken)",
+            ));
         }
         species.push(Species {
             name,
@@ -220,7 +229,11 @@ fn read_scene(r: &mut Reader) -> Result<Scene, InputError> {
         let p = format!("particles[{i}]");
         let sp = r.string(&format!("{p}.species"), None)?;
         let s = species.iter().position(|s| s.name == sp).ok_or_else(|| {
-            r.err(&format!("{p}.species"), &format!("{sp:?}"), "names no species declared in [[species]]")
+            r.err(
+                &format!("{p}.species"),
+                &format!("{sp:?}"),
+                "names no species declared in [[species]]",
+            )
         })?;
         let position = r.vec3(&format!("{p}.position"), None)?;
         for k in 0..3 {
@@ -235,7 +248,11 @@ fn read_scene(r: &mut Reader) -> Result<Scene, InputError> {
         let body = if r.has(&format!("{p}.body")) {
             let b = r.string(&format!("{p}.body"), None)?;
             if !species[s].frozen {
-                return Err(r.err(&format!("{p}.body"), &format!("{b:?}"), "only frozen particles can belong to a body"));
+                return Err(r.err(
+                    &format!("{p}.body"),
+                    &format!("{b:?}"),
+                    "only frozen particles can belong to a body",
+                ));
             }
             Some(bodies.iter().position(|x| *x == b).unwrap_or_else(|| {
                 bodies.push(b);
@@ -248,7 +265,11 @@ fn read_scene(r: &mut Reader) -> Result<Scene, InputError> {
         } else {
             None
         };
-        particles.push(Placed { species: s, position, body });
+        particles.push(Placed {
+            species: s,
+            position,
+            body,
+        });
     }
     if species.len() > u16::MAX as usize || bodies.len() >= u16::MAX as usize {
         return Err(r.err("species", "", "too many species or bodies (limit 65534)"));
@@ -258,7 +279,10 @@ fn read_scene(r: &mut Reader) -> Result<Scene, InputError> {
     let thermostat = Thermostat {
         gamma: r.non_negative("thermostat.gamma", Some(4.5))?,
         k: r.positive("thermostat.k", Some(1.0))?,
-        noise: match r.choice("thermostat.noise", "uniform", &["uniform", "gaussian"])?.as_str() {
+        noise: match r
+            .choice("thermostat.noise", "uniform", &["uniform", "gaussian"])?
+            .as_str()
+        {
             "gaussian" => Noise::Gaussian,
             _ => Noise::Uniform,
         },
@@ -269,12 +293,20 @@ fn read_scene(r: &mut Reader) -> Result<Scene, InputError> {
     let reverse_poiseuille_g = if forcing == "reverse-poiseuille" {
         let g = r.f64("forcing.g", None)?;
         if !g.is_finite() || g == 0.0 {
-            return Err(r.err("forcing.g", &g.to_string(), "must be a finite non-zero number"));
+            return Err(r.err(
+                "forcing.g",
+                &g.to_string(),
+                "must be a finite non-zero number",
+            ));
         }
         Some(g)
     } else {
         if r.has("forcing.g") {
-            return Err(r.err("forcing.g", "", "needs forcing.kind = \"reverse-poiseuille\""));
+            return Err(r.err(
+                "forcing.g",
+                "",
+                "needs forcing.kind = \"reverse-poiseuille\"",
+            ));
         }
         None
     };
@@ -320,20 +352,35 @@ fn read_scene(r: &mut Reader) -> Result<Scene, InputError> {
         let window = r.positive("observe.msd.window", Some(20.0))?;
         let origins = r.u64("observe.msd.origins", Some(4))? as usize;
         if !(1..=64).contains(&origins) {
-            return Err(r.err("observe.msd.origins", &origins.to_string(), "must be in 1..=64"));
+            return Err(r.err(
+                "observe.msd.origins",
+                &origins.to_string(),
+                "must be in 1..=64",
+            ));
         }
         let fit_from = r.f64("observe.msd.fit_from", Some(0.5))?;
         if !(0.0..1.0).contains(&fit_from) {
-            return Err(r.err("observe.msd.fit_from", &fit_from.to_string(), "must be in [0, 1)"));
+            return Err(r.err(
+                "observe.msd.fit_from",
+                &fit_from.to_string(),
+                "must be in [0, 1)",
+            ));
         }
         if window / dt < 10.0 * every as f64 {
             return Err(r.err(
                 "observe.msd.window",
                 &window.to_string(),
-                format!("must span at least 10 samples (10 * observe.every * run.dt = {})", 10.0 * every as f64 * dt),
+                format!(
+                    "must span at least 10 samples (10 * observe.every * run.dt = {})",
+                    10.0 * every as f64 * dt
+                ),
             ));
         }
-        Some(Msd { window, origins, fit_from })
+        Some(Msd {
+            window,
+            origins,
+            fit_from,
+        })
     } else {
         None
     };
@@ -341,22 +388,37 @@ fn read_scene(r: &mut Reader) -> Result<Scene, InputError> {
         let r_max = r.positive("observe.rdf.r_max", Some(3.0))?;
         let half = box_length.iter().cloned().fold(f64::INFINITY, f64::min) / 2.0;
         if r_max > half {
-            return Err(r.err("observe.rdf.r_max", &r_max.to_string(), format!("must be at most half the shortest box side ({half})")));
+            return Err(r.err(
+                "observe.rdf.r_max",
+                &r_max.to_string(),
+                format!("must be at most half the shortest box side ({half})"),
+            ));
         }
         let bins = r.u64("observe.rdf.bins", Some(150))? as usize;
         if bins == 0 {
             return Err(r.err("observe.rdf.bins", "0", "must be >= 1"));
         }
-        Some(Rdf { r_max, bins, every: r.u64("observe.rdf.every", Some(100))?.max(1) })
+        Some(Rdf {
+            r_max,
+            bins,
+            every: r.u64("observe.rdf.every", Some(100))?.max(1),
+        })
     } else {
         None
     };
     let viscosity = r.bool("observe.viscosity", reverse_poiseuille_g.is_some())?;
     if viscosity && reverse_poiseuille_g.is_none() {
-        return Err(r.err("observe.viscosity", "true", "needs forcing.kind = \"reverse-poiseuille\""));
+        return Err(r.err(
+            "observe.viscosity",
+            "true",
+            "needs forcing.kind = \"reverse-poiseuille\"",
+        ));
     }
     let profile = if r.has("observe.profile") || viscosity {
-        let axis = match r.choice("observe.profile.axis", "z", &["x", "y", "z"])?.as_str() {
+        let axis = match r
+            .choice("observe.profile.axis", "z", &["x", "y", "z"])?
+            .as_str()
+        {
             "x" => 0,
             "y" => 1,
             _ => 2,
@@ -366,7 +428,11 @@ fn read_scene(r: &mut Reader) -> Result<Scene, InputError> {
             return Err(r.err("observe.profile.bins", &bins.to_string(), "must be >= 2"));
         }
         if viscosity && axis != 2 {
-            return Err(r.err("observe.profile.axis", "", "the viscosity fit needs the profile along z"));
+            return Err(r.err(
+                "observe.profile.axis",
+                "",
+                "the viscosity fit needs the profile along z",
+            ));
         }
         Some(Profile { axis, bins })
     } else {
@@ -375,7 +441,11 @@ fn read_scene(r: &mut Reader) -> Result<Scene, InputError> {
     let has_bodies = !bodies.is_empty();
     let drag = r.bool("observe.drag", has_bodies)?;
     if drag && !has_bodies {
-        return Err(r.err("observe.drag", "true", "needs at least one frozen particle ([[particles]])"));
+        return Err(r.err(
+            "observe.drag",
+            "true",
+            "needs at least one frozen particle ([[particles]])",
+        ));
     }
     let observe = Observe {
         every,
@@ -409,7 +479,8 @@ fn read_scene(r: &mut Reader) -> Result<Scene, InputError> {
 mod tests {
     use super::*;
 
-    const MIN: &str = "[box]\nlength = [10, 10, 10]\n[fluid]\ndensity = 3\n[run]\ndt = 0.01\nsteps = 10\n";
+    const MIN: &str =
+        "[box]\nlength = [10, 10, 10]\n[fluid]\ndensity = 3\n[run]\ndt = 0.01\nsteps = 10\n";
 
     #[test]
     fn minimal_scene_resolves_defaults() {
@@ -423,7 +494,10 @@ mod tests {
     #[test]
     fn errors_name_key_value_rule() {
         let e = parse("m.toml", MIN, &["run.dt=-0.01".into()]).unwrap_err();
-        assert_eq!(e.to_string(), "m.toml: key 'run.dt' = -0.01: must be a finite number > 0");
+        assert_eq!(
+            e.to_string(),
+            "m.toml: key 'run.dt' = -0.01: must be a finite number > 0"
+        );
         let e = parse("m.toml", "[box\n", &[]).unwrap_err();
         assert!(e.to_string().starts_with("m.toml: malformed TOML"), "{e}");
         let e = parse("m.toml", MIN, &["box.length=[2,10,10]".into()]).unwrap_err();

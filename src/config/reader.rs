@@ -19,7 +19,11 @@ impl fmt::Display for InputError {
         if self.key.is_empty() {
             write!(f, "{}: {}", self.file, self.rule)
         } else {
-            write!(f, "{}: key '{}' = {}: {}", self.file, self.key, self.value, self.rule)
+            write!(
+                f,
+                "{}: key '{}' = {}: {}",
+                self.file, self.key, self.value, self.rule
+            )
         }
     }
 }
@@ -47,11 +51,20 @@ pub fn show(v: &Value) -> String {
 
 impl<'a> Reader<'a> {
     pub fn new(file: &str, root: &'a toml::Table) -> Self {
-        Reader { file: file.to_string(), root, used: BTreeSet::new() }
+        Reader {
+            file: file.to_string(),
+            root,
+            used: BTreeSet::new(),
+        }
     }
 
     pub fn err(&self, key: &str, value: &str, rule: impl Into<String>) -> InputError {
-        InputError { file: self.file.clone(), key: key.into(), value: value.into(), rule: rule.into() }
+        InputError {
+            file: self.file.clone(),
+            key: key.into(),
+            value: value.into(),
+            rule: rule.into(),
+        }
     }
 
     /// Looks up a dotted path (`a.b.c`, `a[2].b`), marking it and its parents as used.
@@ -61,7 +74,10 @@ impl<'a> Reader<'a> {
         let mut walked = String::new();
         for part in path.split('.') {
             let (name, index) = match part.find('[') {
-                Some(p) => (&part[..p], part[p + 1..part.len() - 1].parse::<usize>().ok()),
+                Some(p) => (
+                    &part[..p],
+                    part[p + 1..part.len() - 1].parse::<usize>().ok(),
+                ),
                 None => (part, None),
             };
             let v = table.get(name)?;
@@ -140,17 +156,28 @@ impl<'a> Reader<'a> {
         }
     }
 
-    pub fn choice(&mut self, path: &str, default: &str, allowed: &[&str]) -> Result<String, InputError> {
+    pub fn choice(
+        &mut self,
+        path: &str,
+        default: &str,
+        allowed: &[&str],
+    ) -> Result<String, InputError> {
         let s = self.string(path, Some(default))?;
         if !allowed.contains(&s.as_str()) {
-            return Err(self.err(path, &format!("{s:?}"), format!("must be one of {}", allowed.join(", "))));
+            return Err(self.err(
+                path,
+                &format!("{s:?}"),
+                format!("must be one of {}", allowed.join(", ")),
+            ));
         }
         Ok(s)
     }
 
     pub fn vec3(&mut self, path: &str, default: Option<[f64; 3]>) -> Result<[f64; 3], InputError> {
         match self.get(path) {
-            None => default.ok_or_else(|| self.err(path, "(missing)", "required array of 3 numbers")),
+            None => {
+                default.ok_or_else(|| self.err(path, "(missing)", "required array of 3 numbers"))
+            }
             Some(v @ Value::Array(a)) => {
                 let nums: Option<Vec<f64>> = a
                     .iter()
@@ -161,7 +188,9 @@ impl<'a> Reader<'a> {
                     })
                     .collect();
                 match nums {
-                    Some(n) if n.len() == 3 && n.iter().all(|x| x.is_finite()) => Ok([n[0], n[1], n[2]]),
+                    Some(n) if n.len() == 3 && n.iter().all(|x| x.is_finite()) => {
+                        Ok([n[0], n[1], n[2]])
+                    }
                     _ => Err(self.err(path, &show(v), "must be an array of 3 finite numbers")),
                 }
             }
@@ -188,7 +217,8 @@ impl<'a> Reader<'a> {
             }
             match v {
                 Value::Table(t) => {
-                    let mut kids: Vec<_> = t.iter().map(|(k, v)| (format!("{path}.{k}"), v)).collect();
+                    let mut kids: Vec<_> =
+                        t.iter().map(|(k, v)| (format!("{path}.{k}"), v)).collect();
                     kids.sort_by(|a, b| b.0.cmp(&a.0));
                     stack.extend(kids);
                 }
@@ -213,7 +243,9 @@ pub fn apply_set(root: &mut toml::Table, assignment: &str) -> Result<(), InputEr
         value: assignment.split_once('=').map(|x| x.1).unwrap_or("").into(),
         rule: rule.into(),
     };
-    let (key, raw) = assignment.split_once('=').ok_or_else(|| bad("expected key.path=value"))?;
+    let (key, raw) = assignment
+        .split_once('=')
+        .ok_or_else(|| bad("expected key.path=value"))?;
     let key = key.trim();
     if key.is_empty() || key.split('.').any(|p| p.is_empty()) {
         return Err(bad("expected key.path=value"));
@@ -225,7 +257,9 @@ pub fn apply_set(root: &mut toml::Table, assignment: &str) -> Result<(), InputEr
     let parts: Vec<&str> = key.split('.').collect();
     let mut table = root;
     for p in &parts[..parts.len() - 1] {
-        let entry = table.entry(p.to_string()).or_insert_with(|| Value::Table(Default::default()));
+        let entry = table
+            .entry(p.to_string())
+            .or_insert_with(|| Value::Table(Default::default()));
         table = match entry {
             Value::Table(t) => t,
             _ => return Err(bad("a parent of this key is not a table")),
@@ -266,6 +300,9 @@ mod tests {
         let t: toml::Table = "[run]\ndt = \"fast\"\n".parse().unwrap();
         let mut r = Reader::new("s.toml", &t);
         let e = r.f64("run.dt", None).unwrap_err();
-        assert_eq!(e.to_string(), "s.toml: key 'run.dt' = \"fast\": must be a number");
+        assert_eq!(
+            e.to_string(),
+            "s.toml: key 'run.dt' = \"fast\": must be a number"
+        );
     }
 }

@@ -84,7 +84,9 @@ impl Observer {
             len += PROFILE_FIELDS * bins;
         }
         let msd_at = len;
-        let msd = spec.msd.map(|(w, o, f)| MsdTracker::new(w, o, f, spec.dt, spec.every, spec.first));
+        let msd = spec
+            .msd
+            .map(|(w, o, f)| MsdTracker::new(w, o, f, spec.dt, spec.every, spec.first));
         if let Some(m) = &msd {
             len += m.n_sums();
         }
@@ -95,7 +97,12 @@ impl Observer {
         let bins = spec.profile.map(|p| p.1).unwrap_or(0);
         Observer {
             buf: vec![0.0; len],
-            layout: Layout { drag, streaming, profile, msd: msd_at },
+            layout: Layout {
+                drag,
+                streaming,
+                profile,
+                msd: msd_at,
+            },
             bx,
             n_free: n_free as f64,
             temperature: BlockAverager::new(),
@@ -193,7 +200,11 @@ impl Observer {
                 }
             }
             dof = 3.0 * (n - used);
-            for (s, x) in self.profile_sum.iter_mut().zip(&b[l.profile..l.profile + PROFILE_FIELDS * bins]) {
+            for (s, x) in self
+                .profile_sum
+                .iter_mut()
+                .zip(&b[l.profile..l.profile + PROFILE_FIELDS * bins])
+            {
                 *s += x;
             }
             self.profile_samples += 1;
@@ -251,7 +262,14 @@ impl Observer {
             let a = self.amplitude.estimate();
             // mu = n g / (2 A); relative error of A carries over.
             let mu = n * g / (2.0 * a.mean);
-            out.push(("viscosity", Estimate { mean: mu, stderr: (mu * a.stderr / a.mean).abs(), n_eff: a.n_eff }));
+            out.push((
+                "viscosity",
+                Estimate {
+                    mean: mu,
+                    stderr: (mu * a.stderr / a.mean).abs(),
+                    n_eff: a.n_eff,
+                },
+            ));
         }
         if let Some(m) = &self.msd {
             out.push(("diffusion", m.d.estimate()));
@@ -280,7 +298,11 @@ impl Observer {
             out[0].push((bin as f64 + 0.5) * w);
             out[1].push(ps[k] / s / vol);
             for c in 0..3 {
-                out[2 + c].push(if ps[k + 1] > 0.0 { ps[k + 2 + c] / ps[k + 1] } else { 0.0 });
+                out[2 + c].push(if ps[k + 1] > 0.0 {
+                    ps[k + 2 + c] / ps[k + 1]
+                } else {
+                    0.0
+                });
             }
         }
         Some(out)
@@ -388,7 +410,10 @@ pub fn poiseuille_weights(lz: f64, bins: usize, rc: f64) -> Vec<f64> {
     let w = lz / bins as f64;
     let h = lz / 2.0;
     let z: Vec<f64> = (0..bins).map(|b| (b as f64 + 0.5) * w).collect();
-    let used: Vec<bool> = z.iter().map(|&z| z > rc && (z - h).abs() > rc && z < lz - rc).collect();
+    let used: Vec<bool> = z
+        .iter()
+        .map(|&z| z > rc && (z - h).abs() > rc && z < lz - rc)
+        .collect();
     let mut m = Matrix2::zeros();
     for (i, &zi) in z.iter().enumerate() {
         if used[i] {
@@ -396,10 +421,18 @@ pub fn poiseuille_weights(lz: f64, bins: usize, rc: f64) -> Vec<f64> {
             m += Matrix2::new(s * s, s, s, 1.0);
         }
     }
-    let Some(inv) = m.try_inverse() else { return vec![0.0; bins] };
+    let Some(inv) = m.try_inverse() else {
+        return vec![0.0; bins];
+    };
     z.iter()
         .enumerate()
-        .map(|(i, &zi)| if used[i] { (inv * Vector2::new(shape(zi, lz), 1.0))[0] } else { 0.0 })
+        .map(|(i, &zi)| {
+            if used[i] {
+                (inv * Vector2::new(shape(zi, lz), 1.0))[0]
+            } else {
+                0.0
+            }
+        })
         .collect()
 }
 

@@ -29,7 +29,14 @@ pub struct MsdTracker {
 
 impl MsdTracker {
     /// `first` = first sampled step (after equilibration).
-    pub fn new(window_time: f64, origins: usize, fit_from: f64, dt: f64, every: u64, first: u64) -> Self {
+    pub fn new(
+        window_time: f64,
+        origins: usize,
+        fit_from: f64,
+        dt: f64,
+        every: u64,
+        first: u64,
+    ) -> Self {
         let lags = ((window_time / dt) / every as f64).round().max(2.0) as u64;
         let window = lags * every;
         let offset = ((lags / origins as u64).max(1)) * every;
@@ -62,7 +69,10 @@ impl MsdTracker {
     }
 
     pub fn fit_window(&self) -> (f64, f64) {
-        (self.fit_from * self.window as f64 * self.dt, self.window as f64 * self.dt)
+        (
+            self.fit_from * self.window as f64 * self.dt,
+            self.window as f64 * self.dt,
+        )
     }
 
     /// Adds this rank's sum of squared displacements per running origin into `out`.
@@ -115,7 +125,9 @@ impl MsdTracker {
             if step == s + self.window {
                 let n = self.curve[k].len();
                 let i0 = ((self.fit_from * (n - 1) as f64).ceil() as usize).min(n - 2);
-                let t: Vec<f64> = (i0..n).map(|i| (i as u64 * self.every) as f64 * self.dt).collect();
+                let t: Vec<f64> = (i0..n)
+                    .map(|i| (i as u64 * self.every) as f64 * self.dt)
+                    .collect();
                 let (slope, _, _) = linear_fit(&t, &self.curve[k][i0..]);
                 self.d.push(slope / 6.0);
                 for (m, c) in self.mean_curve.iter_mut().zip(&self.curve[k]) {
@@ -129,7 +141,9 @@ impl MsdTracker {
     /// Averaged MSD curve: (time, msd).
     pub fn curve(&self) -> (Vec<f64>, Vec<f64>) {
         let n = self.n_curves.max(1) as f64;
-        let t = (0..self.mean_curve.len()).map(|i| (i as u64 * self.every) as f64 * self.dt).collect();
+        let t = (0..self.mean_curve.len())
+            .map(|i| (i as u64 * self.every) as f64 * self.dt)
+            .collect();
         (t, self.mean_curve.iter().map(|m| m / n).collect())
     }
 
@@ -155,7 +169,11 @@ impl MsdTracker {
         self.n_curves = s[1] as u64;
         let mut at = 2;
         for k in 0..self.origins {
-            self.start[k] = if s[at] < 0.0 { None } else { Some(s[at] as u64) };
+            self.start[k] = if s[at] < 0.0 {
+                None
+            } else {
+                Some(s[at] as u64)
+            };
             self.curve[k].copy_from_slice(&s[at + 1..at + 1 + n]);
             at += n + 1;
         }

@@ -14,7 +14,13 @@ pub struct Rdf {
 
 impl Rdf {
     pub fn new(r_max: f64, bins: usize) -> Self {
-        Rdf { r_max, bins, hist: vec![0.0; bins], samples: 0, norm: 0.0 }
+        Rdf {
+            r_max,
+            bins,
+            hist: vec![0.0; bins],
+            samples: 0,
+            norm: 0.0,
+        }
     }
 
     /// `x` holds 3 coordinates per particle.
@@ -23,7 +29,9 @@ impl Rdf {
         let pos: Vec<[f64; 3]> = x.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
         let r2max = self.r_max * self.r_max;
         let inv_dr = self.bins as f64 / self.r_max;
-        let nc: Vec<usize> = (0..3).map(|k| (bx.length[k] / self.r_max).floor() as usize).collect();
+        let nc: Vec<usize> = (0..3)
+            .map(|k| (bx.length[k] / self.r_max).floor() as usize)
+            .collect();
         let add = |a: &[f64; 3], b: &[f64; 3], hist: &mut Vec<f64>| {
             let d = bx.min_image(a, b);
             let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
@@ -130,7 +138,9 @@ mod tests {
         let bx = SimBox::new([10.0; 3]);
         let mut s = 12345u64;
         let mut next = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64 * 10.0
         };
         let x: Vec<f64> = (0..3 * 3000).map(|_| next()).collect();

@@ -36,18 +36,36 @@ impl RunOutput {
         Ok(RunOutput { file })
     }
 
-    pub fn series(&self, name: &str, step: u64, time: f64, row: &[f64], shape: &[usize]) -> Result<(), String> {
-        self.file.append_row(&format!("/observables/{name}"), step as i64, time, row, shape)
+    pub fn series(
+        &self,
+        name: &str,
+        step: u64,
+        time: f64,
+        row: &[f64],
+        shape: &[usize],
+    ) -> Result<(), String> {
+        self.file.append_row(
+            &format!("/observables/{name}"),
+            step as i64,
+            time,
+            row,
+            shape,
+        )
     }
 
     pub fn snapshot(&self, step: u64, time: f64, s: &Snapshot) -> Result<(), String> {
         let n = s.id.len();
         let (st, t) = (step as i64, time);
-        self.file.append_row("/particles/all/position", st, t, &s.x, &[n, 3])?;
-        self.file.append_row("/particles/all/velocity", st, t, &s.v, &[n, 3])?;
-        self.file.append_row_i64("/particles/all/image", st, t, &s.image, &[n, 3])?;
-        self.file.append_row_i64("/particles/all/id", st, t, &s.id, &[n])?;
-        self.file.append_row_i64("/particles/all/species", st, t, &s.species, &[n])?;
+        self.file
+            .append_row("/particles/all/position", st, t, &s.x, &[n, 3])?;
+        self.file
+            .append_row("/particles/all/velocity", st, t, &s.v, &[n, 3])?;
+        self.file
+            .append_row_i64("/particles/all/image", st, t, &s.image, &[n, 3])?;
+        self.file
+            .append_row_i64("/particles/all/id", st, t, &s.id, &[n])?;
+        self.file
+            .append_row_i64("/particles/all/species", st, t, &s.species, &[n])?;
         Ok(())
     }
 
@@ -59,8 +77,21 @@ impl RunOutput {
         self.file.set_attr_f64(&path, "wall_seconds", wall)
     }
 
-    pub fn history(&self, name: &str, step: u64, time: f64, wall: f64, e: &Estimate) -> Result<(), String> {
-        self.file.append_row(&format!("/history/{name}"), step as i64, time, &[wall, time, e.mean, e.stderr], &[4])
+    pub fn history(
+        &self,
+        name: &str,
+        step: u64,
+        time: f64,
+        wall: f64,
+        e: &Estimate,
+    ) -> Result<(), String> {
+        self.file.append_row(
+            &format!("/history/{name}"),
+            step as i64,
+            time,
+            &[wall, time, e.mean, e.stderr],
+            &[4],
+        )
     }
 
     pub fn flush(&self) -> Result<(), String> {

@@ -18,7 +18,11 @@ impl BodyForces {
             .map(|(f, &fr)| if fr { [0.0; 3] } else { f })
             .collect();
         let any = g_half.is_some() || per_species.iter().any(|f| f.iter().any(|&c| c != 0.0));
-        BodyForces { per_species, reverse_poiseuille: g_half, any }
+        BodyForces {
+            per_species,
+            reverse_poiseuille: g_half,
+            any,
+        }
     }
 
     pub fn is_active(&self) -> bool {

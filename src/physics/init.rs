@@ -47,7 +47,13 @@ pub fn initial_state(
 ) -> Vec<InitialParticle> {
     let mut out = Vec::with_capacity(placed.len() + n_fluid);
     for (i, p) in placed.iter().enumerate() {
-        out.push(InitialParticle { id: i as u32, species: p.species, body: p.body, x: p.x, v: [0.0; 3] });
+        out.push(InitialParticle {
+            id: i as u32,
+            species: p.species,
+            body: p.body,
+            x: p.x,
+            v: [0.0; 3],
+        });
     }
     for k in 0..n_fluid {
         let id = (placed.len() + k) as u32;
@@ -57,7 +63,13 @@ pub fn initial_state(
             rng.gen::<f64>() * bx.length[1],
             rng.gen::<f64>() * bx.length[2],
         ];
-        out.push(InitialParticle { id, species: 0, body: crate::particles::NO_BODY, x, v: [0.0; 3] });
+        out.push(InitialParticle {
+            id,
+            species: 0,
+            body: crate::particles::NO_BODY,
+            x,
+            v: [0.0; 3],
+        });
     }
     let mut p_tot = [0.0; 3];
     let mut m_tot = 0.0;
@@ -68,7 +80,11 @@ pub fn initial_state(
         }
         let mut rng = stream(seed ^ 0x5eed_0f_7e10c17e, p.id);
         let sd = (kt / mass[s]).sqrt();
-        p.v = [sd * normal(&mut rng), sd * normal(&mut rng), sd * normal(&mut rng)];
+        p.v = [
+            sd * normal(&mut rng),
+            sd * normal(&mut rng),
+            sd * normal(&mut rng),
+        ];
         for k in 0..3 {
             p_tot[k] += mass[s] * p.v[k];
         }

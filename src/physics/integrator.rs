@@ -67,8 +67,21 @@ mod tests {
     fn constant_force_is_integrated_exactly() {
         // Under a constant force velocity-Verlet is exact: x = x0 + v0 t + f t^2 / 2.
         let mut p = Particles::with_capacity(1, 0);
-        p.push_local(0, 0, NO_BODY, [0.0; 3], [1.0, 0.0, 0.0], [0.0; 3], [0.5, 0.0, 0.0], [0; 3], &[]);
-        let vv = ModifiedVerlet { dt: 0.01, lambda: 0.65 };
+        p.push_local(
+            0,
+            0,
+            NO_BODY,
+            [0.0; 3],
+            [1.0, 0.0, 0.0],
+            [0.0; 3],
+            [0.5, 0.0, 0.0],
+            [0; 3],
+            &[],
+        );
+        let vv = ModifiedVerlet {
+            dt: 0.01,
+            lambda: 0.65,
+        };
         for _ in 0..100 {
             vv.first_half(&mut p, &[1.0], &[false]);
             vv.second_half(&mut p, &[1.0], &[false]);

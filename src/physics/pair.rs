@@ -106,7 +106,8 @@ impl<E: Envelope> Dpd<E> {
         if self.gaussian {
             self.rng.gaussian(self.step, Purpose::DpdNoise, lo, hi)
         } else {
-            self.rng.uniform_unit_variance(self.step, Purpose::DpdNoise, lo, hi)
+            self.rng
+                .uniform_unit_variance(self.step, Purpose::DpdNoise, lo, hi)
         }
     }
 }
@@ -126,7 +127,13 @@ impl<E: Envelope> PairForce for Dpd<E> {
                 noise[k] = self.noise(b.id_lo[k], b.id_hi[k]);
             }
         } else {
-            self.rng.uniform_unit_variance_batch(self.step, Purpose::DpdNoise, &b.id_lo[..n], &b.id_hi[..n], noise);
+            self.rng.uniform_unit_variance_batch(
+                self.step,
+                Purpose::DpdNoise,
+                &b.id_lo[..n],
+                &b.id_hi[..n],
+                noise,
+            );
         }
         let (r2, dd, a) = (&b.r2[..n], &b.dr_dv[..n], &b.a_ij[..n]);
         for k in 0..n {
@@ -169,7 +176,15 @@ mod tests {
 
     #[test]
     fn dissipative_part_opposes_approach() {
-        let d = Dpd { inv_rc: 1.0, gamma: 4.5, sigma_dt: 0.0, envelope: Linear, rng: PairRng::new(1), step: 0, gaussian: false };
+        let d = Dpd {
+            inv_rc: 1.0,
+            gamma: 4.5,
+            sigma_dt: 0.0,
+            envelope: Linear,
+            rng: PairRng::new(1),
+            step: 0,
+            gaussian: false,
+        };
         let dr = [0.5, 0.0, 0.0];
         let at_rest = eval(&d, &dr, &[0.0; 3]);
         // lo moving away from hi along +e: the dissipative force pulls it back.
@@ -182,19 +197,36 @@ mod tests {
     #[test]
     fn batch_equals_scalar_bit_for_bit() {
         for gaussian in [false, true] {
-            let d = Dpd { inv_rc: 1.0, gamma: 4.5, sigma_dt: 30.0, envelope: QuarterPower, rng: PairRng::new(5), step: 77, gaussian };
+            let d = Dpd {
+                inv_rc: 1.0,
+                gamma: 4.5,
+                sigma_dt: 30.0,
+                envelope: QuarterPower,
+                rng: PairRng::new(5),
+                step: 77,
+                gaussian,
+            };
             let n = 100;
             let r2: Vec<f64> = (0..n).map(|k| 0.01 + 0.0098 * k as f64).collect();
             let dd: Vec<f64> = (0..n).map(|k| (k as f64 - 50.0) * 0.013).collect();
             let a = vec![25.0; n];
             let lo: Vec<u32> = (0..n as u32).collect();
             let hi: Vec<u32> = (0..n as u32).map(|k| 1000 + 3 * k).collect();
-            let b = PairBatch { r2: &r2, dr_dv: &dd, a_ij: &a, id_lo: &lo, id_hi: &hi };
+            let b = PairBatch {
+                r2: &r2,
+                dr_dv: &dd,
+                a_ij: &a,
+                id_lo: &lo,
+                id_hi: &hi,
+            };
             let mut out = vec![0.0; n];
             let mut noise = vec![0.0; n];
             d.f_over_r_batch(&b, &mut noise, &mut out);
             for k in 0..n {
-                assert_eq!(out[k].to_bits(), d.f_over_r(r2[k], dd[k], 25.0, lo[k], hi[k]).to_bits());
+                assert_eq!(
+                    out[k].to_bits(),
+                    d.f_over_r(r2[k], dd[k], 25.0, lo[k], hi[k]).to_bits()
+                );
             }
         }
     }

@@ -83,7 +83,10 @@ impl CellList {
             if self.end[c] == 0 {
                 self.begin[c] = i as u32;
             }
-            debug_assert!(self.end[c] == 0 || self.end[c] as usize == i, "run not in cell order");
+            debug_assert!(
+                self.end[c] == 0 || self.end[c] as usize == i,
+                "run not in cell order"
+            );
             self.end[c] = i as u32 + 1;
         };
         for (i, &c) in owned_cells[..p.n_local].iter().enumerate() {
@@ -141,7 +144,11 @@ impl PairTables {
                 skip[i * n + j] = frozen[i] && frozen[j];
             }
         }
-        PairTables { n_species: n, a_ij, skip }
+        PairTables {
+            n_species: n,
+            a_ij,
+            skip,
+        }
     }
 }
 
@@ -229,7 +236,15 @@ impl NeighborList {
     /// against it without branches. Shifted coordinates can differ from the minimum image
     /// in the last bit, so the test is slightly loose; the force pass applies the exact rc.
     #[inline(never)]
-    pub fn build(&mut self, cells: &CellList, bx: &SimBox, rc: f64, skin: f64, p: &Particles, sc: &mut PairScratch) {
+    pub fn build(
+        &mut self,
+        cells: &CellList,
+        bx: &SimBox,
+        rc: f64,
+        skin: f64,
+        p: &Particles,
+        sc: &mut PairScratch,
+    ) {
         let r_list = rc + skin;
         self.skin = skin;
         let n = p.n_total();
@@ -255,14 +270,15 @@ impl NeighborList {
                     sc.ny.clear();
                     sc.nz.clear();
                     sc.nj.clear();
-                    let push_cell = |sc: &mut PairScratch, (b0, b1): (usize, usize), s: [f64; 3]| {
-                        for j in b0..b1 {
-                            sc.nx.push(x[j][0] + s[0]);
-                            sc.ny.push(x[j][1] + s[1]);
-                            sc.nz.push(x[j][2] + s[2]);
-                            sc.nj.push(j as u32);
-                        }
-                    };
+                    let push_cell =
+                        |sc: &mut PairScratch, (b0, b1): (usize, usize), s: [f64; 3]| {
+                            for j in b0..b1 {
+                                sc.nx.push(x[j][0] + s[0]);
+                                sc.ny.push(x[j][1] + s[1]);
+                                sc.nz.push(x[j][2] + s[2]);
+                                sc.nj.push(j as u32);
+                            }
+                        };
                     push_cell(sc, (a0, a1), [0.0; 3]);
                     for &(dx, dy, dz) in HALF_SHELL.iter() {
                         if !a_owned && dx == 0 {
@@ -270,13 +286,27 @@ impl NeighborList {
                         }
                         let bcx = cx + dx as usize;
                         let (by, bz) = (cy as i32 + dy, cz as i32 + dz);
-                        let sx = if (cx == 0 && cells.ghost_left_wraps) || (bcx == ncx_ext - 1 && cells.ghost_right_wraps) {
+                        let sx = if (cx == 0 && cells.ghost_left_wraps)
+                            || (bcx == ncx_ext - 1 && cells.ghost_right_wraps)
+                        {
                             bx.length[0]
                         } else {
                             0.0
                         };
-                        let sy = if by < 0 { -bx.length[1] } else if by >= ncy as i32 { bx.length[1] } else { 0.0 };
-                        let sz = if bz < 0 { -bx.length[2] } else if bz >= ncz as i32 { bx.length[2] } else { 0.0 };
+                        let sy = if by < 0 {
+                            -bx.length[1]
+                        } else if by >= ncy as i32 {
+                            bx.length[1]
+                        } else {
+                            0.0
+                        };
+                        let sz = if bz < 0 {
+                            -bx.length[2]
+                        } else if bz >= ncz as i32 {
+                            bx.length[2]
+                        } else {
+                            0.0
+                        };
                         let by = by.rem_euclid(ncy as i32) as usize;
                         let bz = bz.rem_euclid(ncz as i32) as usize;
                         push_cell(sc, cells.range((bcx * ncy + by) * ncz + bz), [sx, sy, sz]);
@@ -292,7 +322,12 @@ impl NeighborList {
                         let at = self.j.len();
                         self.j.resize(at + (len - k0), 0);
                         let xi = x[i];
-                        let (nx, ny, nz, nj) = (&sc.nx[k0..len], &sc.ny[k0..len], &sc.nz[k0..len], &sc.nj[k0..len]);
+                        let (nx, ny, nz, nj) = (
+                            &sc.nx[k0..len],
+                            &sc.ny[k0..len],
+                            &sc.nz[k0..len],
+                            &sc.nj[k0..len],
+                        );
                         // Distances first (a loop the compiler vectorises), then compaction.
                         let r2 = &mut sc.r2[..len - k0];
                         for k in 0..r2.len() {
@@ -339,7 +374,11 @@ pub fn accumulate<F: PairForce>(
     // List partners are within rc + 2 skin at any time before the next build; the test
     // below needs that distance from the faces and below half the box.
     let margin = rc + 2.0 * list.skin;
-    let margin = if bx.length.iter().all(|&l| margin < l / 2.0) { margin } else { f64::INFINITY };
+    let margin = if bx.length.iter().all(|&l| margin < l / 2.0) {
+        margin
+    } else {
+        f64::INFINITY
+    };
     let (x, vt, id, sp) = (&p.x[..], &p.vt[..], &p.id[..], &p.species[..]);
     let ns = tables.n_species;
     let mut overflow = None;
@@ -418,9 +457,22 @@ pub fn accumulate<F: PairForce>(
 
 /// Force evaluation and fixed-point accumulation of `m` batched pairs.
 #[inline(always)]
-fn flush<F: PairForce>(force: &F, bt: &mut Batch, m: usize, p: &Particles, acc: &mut [[i64; 3]], overflow: &mut Option<Overflow>) {
+fn flush<F: PairForce>(
+    force: &F,
+    bt: &mut Batch,
+    m: usize,
+    p: &Particles,
+    acc: &mut [[i64; 3]],
+    overflow: &mut Option<Overflow>,
+) {
     let m = m.min(BATCH);
-    let batch = PairBatch { r2: &bt.r2[..m], dr_dv: &bt.dd[..m], a_ij: &bt.a[..m], id_lo: &bt.lo[..m], id_hi: &bt.hi[..m] };
+    let batch = PairBatch {
+        r2: &bt.r2[..m],
+        dr_dv: &bt.dd[..m],
+        a_ij: &bt.a[..m],
+        id_lo: &bt.lo[..m],
+        id_hi: &bt.hi[..m],
+    };
     force.f_over_r_batch(&batch, &mut bt.noise[..m], &mut bt.out[..m]);
     let n_local = p.n_local;
     for k in 0..m {
@@ -429,8 +481,16 @@ fn flush<F: PairForce>(force: &F, bt: &mut Batch, m: usize, p: &Particles, acc: 
         let d = bt.d[k];
         let f = [s * d[0], s * d[1], s * d[2]];
         if !(f[0].abs() < FORCE_LIMIT && f[1].abs() < FORCE_LIMIT && f[2].abs() < FORCE_LIMIT) {
-            let worst = if f.iter().any(|v| !v.is_finite()) { f64::NAN } else { f.iter().fold(0.0f64, |a, v| a.max(v.abs())) };
-            overflow.get_or_insert(Overflow { id_a: p.id[i], id_b: p.id[j], value: worst });
+            let worst = if f.iter().any(|v| !v.is_finite()) {
+                f64::NAN
+            } else {
+                f.iter().fold(0.0f64, |a, v| a.max(v.abs()))
+            };
+            overflow.get_or_insert(Overflow {
+                id_a: p.id[i],
+                id_b: p.id[j],
+                value: worst,
+            });
             continue;
         }
         let q = [to_fixed(f[0]), to_fixed(f[1]), to_fixed(f[2])];
@@ -455,7 +515,18 @@ mod tests {
 
     #[test]
     fn fixed_point_conversion_rounds_to_nearest() {
-        for &x in &[0.0, 1.0, -1.0, 0.3, -0.3, 123.456, -262143.999, 1e-12, -7.5e-10, 2.0f64.powi(-33)] {
+        for &x in &[
+            0.0,
+            1.0,
+            -1.0,
+            0.3,
+            -0.3,
+            123.456,
+            -262143.999,
+            1e-12,
+            -7.5e-10,
+            2.0f64.powi(-33),
+        ] {
             let want = (x * FORCE_SCALE).round_ties_even() as i64;
             assert_eq!(to_fixed(x), want, "x = {x}");
         }

@@ -58,7 +58,12 @@ pub fn stdout(o: &Output) -> String {
 /// Runs and asserts success, returning stdout.
 pub fn run_ok(n: usize, args: &[&str]) -> String {
     let o = run(n, args);
-    assert!(o.status.success(), "dpd-par {args:?} on {n} ranks failed: {}\n{}", stderr(&o), stdout(&o));
+    assert!(
+        o.status.success(),
+        "dpd-par {args:?} on {n} ranks failed: {}\n{}",
+        stderr(&o),
+        stdout(&o)
+    );
     stdout(&o)
 }
 
@@ -78,7 +83,12 @@ pub fn final_state_bits(file: &Path) -> (Vec<u64>, Vec<u64>, Vec<i64>) {
     let v = read_f64(file, "/particles/all/velocity/value");
     let id = read_i64(file, "/particles/all/id/value");
     let n = id.len();
-    let last = |a: &[f64]| a[a.len() - 3 * n..].iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    let last = |a: &[f64]| {
+        a[a.len() - 3 * n..]
+            .iter()
+            .map(|x| x.to_bits())
+            .collect::<Vec<_>>()
+    };
     (last(&x), last(&v), id)
 }
 
