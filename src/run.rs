@@ -100,13 +100,12 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
         );
         return Ok(Summary::default());
     }
-    let restart = match &o.restart {
-        Some(path) => {
-            let l = checkpoint::read(Path::new(path)).map_err(Failure::Input)?;
-            Some(l)
-        }
-        None => None,
-    };
+    let restart = o
+        .restart
+        .as_deref()
+        .map(|path| checkpoint::read(Path::new(path)))
+        .transpose()
+        .map_err(Failure::Input)?;
 
     // ---- set-up ----------------------------------------------------------------------
     let bx = SimBox::new(scene.box_length);
@@ -282,7 +281,7 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
     if restart.is_none() {
         engine.refresh_forces(t);
     }
-    let stop = Arc::clone(&stop_flag);
+    let stop = stop_flag;
     let mut progress = Progress::new(start_step, total_steps, t.rank() == 0 && !o.quiet);
     let mut rows = Vec::new();
     let mut gathered = Vec::new();

@@ -174,35 +174,18 @@ impl Engine {
         let sigma_dt = (2.0 * gamma * kt).sqrt() / dt.sqrt();
         let rng = PairRng::new(seed);
         if k == 1.0 {
-            PairKind::DpdLinear(Dpd {
-                inv_rc,
-                gamma,
-                sigma_dt,
-                envelope: Linear,
-                rng,
-                step: 0,
-                gaussian,
-            })
+            PairKind::DpdLinear(Dpd::new(Linear, inv_rc, gamma, sigma_dt, rng, gaussian))
         } else if k == 0.25 {
-            PairKind::DpdQuarter(Dpd {
+            PairKind::DpdQuarter(Dpd::new(
+                QuarterPower,
                 inv_rc,
                 gamma,
                 sigma_dt,
-                envelope: QuarterPower,
                 rng,
-                step: 0,
                 gaussian,
-            })
+            ))
         } else {
-            PairKind::DpdPower(Dpd {
-                inv_rc,
-                gamma,
-                sigma_dt,
-                envelope: Power(k),
-                rng,
-                step: 0,
-                gaussian,
-            })
+            PairKind::DpdPower(Dpd::new(Power(k), inv_rc, gamma, sigma_dt, rng, gaussian))
         }
     }
 

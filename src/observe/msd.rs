@@ -64,10 +64,6 @@ impl MsdTracker {
         self.origins
     }
 
-    pub fn window_steps(&self) -> u64 {
-        self.window
-    }
-
     pub fn fit_window(&self) -> (f64, f64) {
         (
             self.fit_from * self.window as f64 * self.dt,

@@ -90,6 +90,25 @@ pub struct Dpd<E: Envelope> {
 }
 
 impl<E: Envelope> Dpd<E> {
+    pub fn new(
+        envelope: E,
+        inv_rc: f64,
+        gamma: f64,
+        sigma_dt: f64,
+        rng: PairRng,
+        gaussian: bool,
+    ) -> Self {
+        Dpd {
+            inv_rc,
+            gamma,
+            sigma_dt,
+            envelope,
+            rng,
+            step: 0,
+            gaussian,
+        }
+    }
+
     /// The formula, shared by the scalar and the batch path so both give the same bits.
     #[inline(always)]
     fn core(&self, r2: f64, dr_dv: f64, a_ij: f64, xi: f64) -> f64 {

@@ -104,25 +104,6 @@ impl CellList {
     fn range(&self, c: usize) -> (usize, usize) {
         (self.begin[c] as usize, self.end[c] as usize)
     }
-
-    /// First and one-past-last owned index of extended column `cx` (owned are cell-sorted).
-    pub fn column_range(&self, cx: usize) -> (usize, usize) {
-        let per = self.ncy * self.ncz;
-        let mut lo = usize::MAX;
-        let mut hi = 0;
-        for c in cx * per..(cx + 1) * per {
-            let (b, e) = self.range(c);
-            if e > b {
-                lo = lo.min(b);
-                hi = hi.max(e);
-            }
-        }
-        if lo == usize::MAX {
-            (0, 0)
-        } else {
-            (lo, hi)
-        }
-    }
 }
 
 /// Species-pair tables for the loop.
@@ -225,10 +206,6 @@ pub struct NeighborList {
 }
 
 impl NeighborList {
-    pub fn n_pairs(&self) -> usize {
-        self.j.len()
-    }
-
     /// Builds the list from the cell list (cells at least `r_list` wide).
     ///
     /// Per cell, the members of the cell and its half shell are copied into one contiguous
