@@ -92,17 +92,27 @@ impl Decomposition {
         (length_x / rc).floor() as usize
     }
 
+    /// The Verlet skin: `wanted`, shrunk where the box or the slabs are too narrow for cells
+    /// of rc + skin: at least three cells per side (so a cell's neighbours on either side
+    /// are distinct cells, also through the periodic boundary) and one column per rank. It
+    /// changes only the speed, never the trajectory.
+    pub fn verlet_skin(bx: &SimBox, rc: f64, nranks: usize, wanted: f64) -> f64 {
+        let l = bx.length;
+        let room = (l[0] / nranks.max(3) as f64)
+            .min(l[1] / 3.0)
+            .min(l[2] / 3.0)
+            - rc;
+        (wanted.min(room) * 0.999).max(0.0)
+    }
+
     /// `cell_min` is the smallest allowed cell width (rc + Verlet skin). The column count
-    /// is rounded down to a multiple of the rank count when that keeps at least one column
-    /// per rank, so that slabs hold equal work.
+    /// is rounded down to a multiple of the rank count when that keeps at least three
+    /// columns and one per rank, so that slabs hold equal work.
     pub fn new(bx: &SimBox, cell_min: f64, rank: usize, nranks: usize) -> Self {
+        let most = Self::max_ranks(bx.length[0], cell_min).max(1);
+        let even = most / nranks * nranks;
+        let ncx_global = if even >= nranks.max(3) { even } else { most };
         let rc = cell_min;
-        let most = Self::max_ranks(bx.length[0], rc).max(1);
-        let ncx_global = if most >= nranks {
-            most / nranks * nranks
-        } else {
-            most
-        };
         let ncy = (bx.length[1] / rc).floor() as usize;
         let ncz = (bx.length[2] / rc).floor() as usize;
         let col_start: Vec<usize> = (0..=nranks).map(|r| r * ncx_global / nranks).collect();
@@ -211,11 +221,42 @@ mod tests {
         for p in 1..=10 {
             let d = Decomposition::new(&b, 1.0, 0, p);
             let total: usize = (0..p).map(|r| d.columns_of(r)).sum();
-            assert_eq!(total, 10 / p * p);
+            assert_eq!(
+                total,
+                if 10 / p * p >= p.max(3) {
+                    10 / p * p
+                } else {
+                    10
+                }
+            );
             for c in 0..total {
                 let r = d.owner_of_column(c);
                 let dr = Decomposition::new(&b, 1.0, r, p);
                 assert!(c >= dr.col0 && c < dr.col0 + dr.ncx);
+            }
+        }
+    }
+
+    #[test]
+    fn at_least_three_columns_whatever_the_skin() {
+        // Two columns would make a column's left and right ghosts the same particles.
+        for l in [
+            [3.0, 10.0, 10.0],
+            [3.2, 10.0, 10.0],
+            [3.9, 3.0, 12.0],
+            [7.0, 8.0, 8.0],
+        ] {
+            let b = SimBox::new(l);
+            for p in 1..=Decomposition::max_ranks(l[0], 1.0) {
+                let skin = Decomposition::verlet_skin(&b, 1.0, p, 0.3);
+                let d = Decomposition::new(&b, 1.0 + skin, 0, p);
+                assert!(
+                    d.ncx_global >= 3 && d.ncx_global >= p,
+                    "{l:?} on {p}: {} columns",
+                    d.ncx_global
+                );
+                assert!(d.ncy >= 3 && d.ncz >= 3);
+                assert!(d.cell.iter().all(|&c| c >= 1.0 + skin));
             }
         }
     }

@@ -109,7 +109,7 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
 
     // ---- set-up ----------------------------------------------------------------------
     let bx = SimBox::new(scene.box_length);
-    let skin = verlet_skin(&scene, t.size());
+    let skin = Decomposition::verlet_skin(&bx, scene.rc, t.size(), scene.run.skin);
     let dec = Decomposition::new(&bx, scene.rc + skin, t.rank(), t.size());
     let species = SpeciesTable {
         mass: scene.species.iter().map(|s| s.mass).collect(),
@@ -446,15 +446,6 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
         wall_seconds: wall,
         interrupted,
     })
-}
-
-/// The Verlet skin: `run.skin`, shrunk where the box or the slabs are too narrow for cells
-/// of rc + skin (three per side in y and z, one column per rank in x). It changes only the
-/// speed, never the trajectory.
-fn verlet_skin(scene: &Scene, ranks: usize) -> f64 {
-    let l = scene.box_length;
-    let room = (l[0] / ranks as f64).min(l[1] / 3.0).min(l[2] / 3.0) - scene.rc;
-    (scene.run.skin.min(room) * 0.999).max(0.0)
 }
 
 fn observe_spec(scene: &Scene, n_free: usize) -> ObserveSpec {

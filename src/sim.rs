@@ -386,8 +386,7 @@ mod tests {
 
     fn engine(l: [f64; 3], n: usize, k: f64) -> Engine {
         let bx = SimBox::new(l);
-        let skin =
-            (l.iter().cloned().fold(f64::INFINITY, f64::min) / 3.0 - 1.0).clamp(0.0, 0.3) * 0.999;
+        let skin = Decomposition::verlet_skin(&bx, 1.0, 1, 0.3);
         let dec = Decomposition::new(&bx, 1.0 + skin, 0, 1);
         let mut p = Particles::with_capacity(n, 0);
         for q in initial_state(&[], n, &bx, 1.0, &[1.0], &[false], 3) {
@@ -422,6 +421,8 @@ mod tests {
             ([6.0, 5.0, 7.0], 1.0),
             ([3.0, 3.5, 4.0], 0.25),
             ([8.0, 6.0, 5.0], 0.5),
+            // Narrow in x: the skin must shrink so that three columns remain.
+            ([3.2, 10.0, 10.0], 1.0),
         ] {
             let n = (3.0 * l[0] * l[1] * l[2]) as usize;
             let mut e = engine(l, n, k);
