@@ -297,7 +297,15 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
     // A fault found while setting up (before the first step) counts too.
     check_status(t, &engine, &mut status, &stop, &mut io_err)?;
     if start_step == 0 {
-        sample_if_due(t, &mut engine, &mut observer, &out, 0)?;
+        sample_if_due(
+            t,
+            &mut engine,
+            &mut observer,
+            &out,
+            0,
+            &mut rows,
+            &mut gathered,
+        )?;
     }
 
     // ---- the loop -------------------------------------------------------------------
@@ -312,7 +320,15 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
             Err(f) => return Err(f),
             Ok(()) => {}
         }
-        match sample_if_due(t, &mut engine, &mut observer, &out, step) {
+        match sample_if_due(
+            t,
+            &mut engine,
+            &mut observer,
+            &out,
+            step,
+            &mut rows,
+            &mut gathered,
+        ) {
             Err(f @ Failure::Unstable(_)) => {
                 finish_unstable(t, &mut engine, &out, &mut rows, &mut gathered, dt)?;
                 return Err(f);
@@ -543,20 +559,21 @@ fn sample_if_due(
     ob: &mut Observer,
     out: &Option<RunOutput>,
     step: u64,
+    rows: &mut Vec<f64>,
+    gathered: &mut Vec<f64>,
 ) -> Result<(), Failure> {
     if let Some((_, _, every)) = ob.spec.rdf {
         if step >= ob.spec.first && step % every == 0 {
-            let mut local = Vec::with_capacity(3 * e.p.n_local);
+            rows.clear();
             for i in 0..e.p.n_local {
                 if !e.species.frozen[e.p.species[i] as usize] {
-                    local.extend_from_slice(&e.p.x[i]);
+                    rows.extend_from_slice(&e.p.x[i]);
                 }
             }
-            let mut all = Vec::new();
-            t.gather_f64(&local, &mut all);
+            t.gather_f64(rows, gathered);
             if t.rank() == 0 {
                 if let Some(r) = &mut ob.rdf {
-                    r.sample(&all, &e.bx);
+                    r.sample(gathered, &e.bx);
                 }
             }
         }
@@ -607,8 +624,7 @@ fn sample_if_due(
             io(out.series("momentum", step, time, &ob.last_momentum, &[3]))?;
         }
         if ob.spec.drag {
-            let flat: Vec<f64> = ob.last_drag.iter().flatten().copied().collect();
-            io(out.series("drag", step, time, &flat, &[ob.last_drag.len(), 3]))?;
+            io(out.series("drag", step, time, &ob.last_drag, &[ob.spec.n_bodies, 3]))?;
         }
         if ob.spec.streaming {
             io(out.series("streaming_velocity", step, time, &ob.last_streaming, &[3]))?;

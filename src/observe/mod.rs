@@ -61,7 +61,8 @@ pub struct Observer {
     // Instantaneous values of the last sample, for the time series.
     pub last_temperature: f64,
     pub last_momentum: [f64; 3],
-    pub last_drag: Vec<[f64; 3]>,
+    /// Drag per body, flat: [fx, fy, fz] of body 0, then body 1, ...
+    pub last_drag: Vec<f64>,
     pub last_streaming: [f64; 3],
 }
 
@@ -117,7 +118,7 @@ impl Observer {
             samples: 0,
             last_temperature: f64::NAN,
             last_momentum: [0.0; 3],
-            last_drag: vec![[0.0; 3]; spec.n_bodies],
+            last_drag: vec![0.0; 3 * spec.n_bodies],
             last_streaming: [0.0; 3],
             spec,
         }
@@ -228,7 +229,7 @@ impl Observer {
             for body in 0..self.spec.n_bodies {
                 for c in 0..3 {
                     let f = b[l.drag + 3 * body + c];
-                    self.last_drag[body][c] = f;
+                    self.last_drag[3 * body + c] = f;
                     total[c] += f;
                 }
             }

@@ -270,20 +270,8 @@ impl NeighborList {
                         } else {
                             0.0
                         };
-                        let sy = if by < 0 {
-                            -bx.length[1]
-                        } else if by >= ncy as i32 {
-                            bx.length[1]
-                        } else {
-                            0.0
-                        };
-                        let sz = if bz < 0 {
-                            -bx.length[2]
-                        } else if bz >= ncz as i32 {
-                            bx.length[2]
-                        } else {
-                            0.0
-                        };
+                        let sy = periodic_shift(by, ncy, bx.length[1]);
+                        let sz = periodic_shift(bz, ncz, bx.length[2]);
                         let by = by.rem_euclid(ncy as i32) as usize;
                         let bz = bz.rem_euclid(ncz as i32) as usize;
                         push_cell(sc, cells.range((bcx * ncy + by) * ncz + bz), [sx, sy, sz]);
@@ -377,28 +365,16 @@ pub fn accumulate<F: PairForce>(
             sc.cd.resize(row.len(), [0.0; 3]);
         }
         let (cj, cd) = (&mut sc.cj[..], &mut sc.cd[..]);
-        let mut mc = 0;
         // Far from every face, a partner (within margin) lies inside the box and closer
         // than L/2, so the minimum image is the plain difference, bit for bit.
         let interior = (0..3).all(|k| xi[k] > margin && xi[k] < bx.length[k] - margin);
-        if interior {
-            for &j in row {
-                let xj = &x[j as usize];
-                let d = [xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2]];
-                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                cj[mc] = j;
-                cd[mc] = d;
-                mc += (r2 < rc2) as usize;
-            }
+        let mc = if interior {
+            within(row, x, rc2, cj, cd, |xj| {
+                [xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2]]
+            })
         } else {
-            for &j in row {
-                let d = bx.min_image(&xi, &x[j as usize]);
-                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                cj[mc] = j;
-                cd[mc] = d;
-                mc += (r2 < rc2) as usize;
-            }
-        }
+            within(row, x, rc2, cj, cd, |xj| bx.min_image(&xi, xj))
+        };
         // Stage B: the batch entries of those.
         let srow = sp[i] as usize * ns;
         for c in 0..mc {
@@ -430,6 +406,41 @@ pub fn accumulate<F: PairForce>(
     flush(force, &mut bt, m, p, acc, &mut overflow);
     sc.batch = Some(bt);
     overflow
+}
+
+/// Shift that carries a neighbour cell index `raw` (possibly -1 or n) across the periodic
+/// boundary of a side of length `l` with `n` cells.
+#[inline(always)]
+fn periodic_shift(raw: i32, n: usize, l: f64) -> f64 {
+    if raw < 0 {
+        -l
+    } else if raw >= n as i32 {
+        l
+    } else {
+        0.0
+    }
+}
+
+/// Keeps the partners of `row` closer than rc (separation by `sep`) in `cj`/`cd`, without a
+/// branch; returns how many.
+#[inline(always)]
+fn within(
+    row: &[u32],
+    x: &[[f64; 3]],
+    rc2: f64,
+    cj: &mut [u32],
+    cd: &mut [[f64; 3]],
+    sep: impl Fn(&[f64; 3]) -> [f64; 3],
+) -> usize {
+    let mut mc = 0;
+    for &j in row {
+        let d = sep(&x[j as usize]);
+        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        cj[mc] = j;
+        cd[mc] = d;
+        mc += (r2 < rc2) as usize;
+    }
+    mc
 }
 
 /// Force evaluation and fixed-point accumulation of `m` batched pairs.
