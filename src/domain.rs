@@ -167,6 +167,11 @@ impl Decomposition {
         self.owner_of_column(self.global_column(x[0]))
     }
 
+    /// Global columns owned by ranks below `r` (`r` may be `nranks`).
+    pub fn columns_before(&self, r: usize) -> usize {
+        self.col_start[r]
+    }
+
     /// Columns per rank, for the start-up report.
     pub fn columns_of(&self, r: usize) -> usize {
         self.col_start[r + 1] - self.col_start[r]

@@ -8,15 +8,15 @@ pub const NO_BODY: u16 = u16::MAX;
 
 #[derive(Clone, Debug, Default)]
 pub struct Particles {
-    /// Owned particles are `0..n_local`; ghosts follow (only id, species, x, vt are valid).
+    /// Owned particles are `0..n_local`; ghosts follow (only id, species, body, x, vt are valid).
     pub n_local: usize,
     pub id: Vec<u32>,
     pub species: Vec<u16>,
     pub x: Vec<[f64; 3]>,
     /// Velocity predictor v~ of the modified velocity-Verlet; for ghosts the forwarded value.
     pub vt: Vec<[f64; 3]>,
-    // Owned-only fields:
     pub body: Vec<u16>,
+    // Owned-only fields:
     pub v: Vec<[f64; 3]>,
     pub f: Vec<[f64; 3]>,
     pub image: Vec<[i32; 3]>,
@@ -66,6 +66,7 @@ impl Particles {
         let n = self.n_local;
         self.id.truncate(n);
         self.species.truncate(n);
+        self.body.truncate(n);
         self.x.truncate(n);
         self.vt.truncate(n);
     }

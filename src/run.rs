@@ -11,9 +11,10 @@ use crate::output::{RunOutput, Snapshot};
 use crate::particles::{Particles, NO_BODY};
 use crate::physics::external::BodyForces;
 use crate::physics::init::{initial_state, PlacedSpec};
+use crate::physics::lowe_andersen::LaGrid;
 use crate::physics::pair_loop::FORCE_LIMIT;
 use crate::progress::Progress;
-use crate::sim::{Engine, Fault, SpeciesTable};
+use crate::sim::{lowe_andersen_layout, Engine, Fault, SpeciesTable};
 use crate::stats::Estimate;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -109,8 +110,30 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
 
     // ---- set-up ----------------------------------------------------------------------
     let bx = SimBox::new(scene.box_length);
-    let skin = Decomposition::verlet_skin(&bx, scene.rc, t.size(), scene.run.skin);
+    let lowe = scene.thermostat.kind == "lowe-andersen";
+    let la_grid = if lowe {
+        LaGrid::new(&bx, scene.rc).ok()
+    } else {
+        None
+    };
+    // Lowe-Andersen needs ghost layers of one grid cell plus half the skin (rc + skin >=
+    // w + skin/2), so a grid cell wider than rc asks for a skin of at least 2 (w - rc).
+    let wanted_skin = match &la_grid {
+        Some(g) => scene.run.skin.max(2.0 * (g.w[0] - scene.rc) * 1.001),
+        None => scene.run.skin,
+    };
+    let skin = Decomposition::verlet_skin(&bx, scene.rc, t.size(), wanted_skin);
     let dec = Decomposition::new(&bx, scene.rc + skin, t.rank(), t.size());
+    if let Some(g) = &la_grid {
+        lowe_andersen_layout(&dec, g, skin).map_err(|e| {
+            Failure::Input(format!(
+                "{}: key 'box.length' = {:?}: on {} rank(s): {e}",
+                o.scene,
+                scene.box_length,
+                t.size()
+            ))
+        })?;
+    }
     let species = SpeciesTable {
         mass: scene.species.iter().map(|s| s.mass).collect(),
         inv_mass: scene.species.iter().map(|s| 1.0 / s.mass).collect(),
@@ -235,6 +258,14 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
         skin,
     );
     engine.step = start_step;
+    if lowe {
+        engine.enable_lowe_andersen(
+            th.rate * scene.run.dt,
+            scene.kt,
+            scene.run.seed,
+            scene.bodies.len(),
+        );
+    }
 
     // ---- output file: rank 0 creates it, every rank learns whether that worked --------
     let out_path = PathBuf::from(&scene.output.file);
@@ -581,7 +612,14 @@ fn sample_if_due(
     if !ob.is_sample_step(step) {
         return Ok(());
     }
-    ob.fill_local(&e.p, &e.species.mass, &e.species.frozen);
+    let impulse = e.lowe_andersen().map(|l| &l.impulse[..]).unwrap_or(&[]);
+    ob.fill_local(
+        &e.p,
+        &e.species.mass,
+        &e.species.frozen,
+        impulse,
+        1.0 / e.dt,
+    );
     t.sum_f64(&mut ob.buf);
     ob.absorb(step);
     ob.after_absorb(step, &mut e.p);
@@ -818,6 +856,17 @@ fn print_startup(scene: &Scene, e: &Engine, ob: &Observer, counts: &[f64], start
         scene.run.seed
     );
     let mut terms = vec![format!("pair: {}", e.describe_pair())];
+    if let Some(la) = e.lowe_andersen() {
+        let g = &la.grid;
+        terms.push(format!(
+            "Lowe-Andersen thermostat (Gamma = {}, Gamma dt = {}, sequential over a {}x{}x{} cell grid in 8 colours)",
+            scene.thermostat.rate,
+            scene.thermostat.rate * scene.run.dt,
+            g.n[0],
+            g.n[1],
+            g.n[2]
+        ));
+    }
     if e.body_forces_active() {
         terms.push("body forces".into());
     }

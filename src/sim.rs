@@ -14,9 +14,13 @@
 //!
 //!    otherwise **forward** x (and v~) to the existing ghosts;
 //! 4. **forces**: neighbour-list pair loop (owner-computes, fixed point) + body forces;
-//! 5. **integrate, second half**: v += dt/2 f/m.
+//! 5. **integrate, second half**: v += dt/2 f/m;
+//! 6. **Lowe-Andersen** (only when it is the thermostat; the pair force is then
+//!    conservative only): forward v to the ghosts, gather the cell columns this rank sweeps,
+//!    sweep the four colours with even x-corner, **reverse** changed ghost velocities to
+//!    their owners, forward v again, sweep the four odd colours, reverse again.
 //!
-//! No reverse communication exists: a pair with a ghost is computed on both ranks. When the
+//! Forces need no reverse communication: a pair with a ghost is computed on both ranks. When the
 //! list is rebuilt changes no bit of the trajectory: every pair within rc is in any valid
 //! list, and each pair's force does not depend on where or when it is found.
 //! Observables, status checks and output are the driver's business (`run.rs`), after step 8.
@@ -27,6 +31,7 @@ use crate::domain::{Decomposition, SimBox};
 use crate::particles::{Particles, SortScratch};
 use crate::physics::external::BodyForces;
 use crate::physics::integrator::{Integrator, ModifiedVerlet};
+use crate::physics::lowe_andersen::{LaCopy, LaGrid, LaWork, LoweAndersen};
 use crate::physics::pair::{Conservative, Dpd, Linear, PairForce, Power, QuarterPower};
 use crate::physics::pair_loop::{
     accumulate, CellList, NeighborList, Overflow, PairScratch, PairTables, FORCE_SCALE,
@@ -111,6 +116,27 @@ pub struct Engine {
     built: bool,
     pub rebuilds: u64,
     pub fault: Option<Fault>,
+    la: Option<LoweState>,
+}
+
+/// What the Lowe-Andersen step keeps between steps (see step 6).
+pub struct LoweState {
+    pub thermostat: LoweAndersen,
+    pub grid: LaGrid,
+    /// Frame columns `c0..=c1` this rank sweeps (corners `c0..c1`).
+    pub c0: usize,
+    pub c1: usize,
+    /// Per copy (owned and ghost), fixed at each rebuild: global column then, and the frame
+    /// column then (global column plus the periodic shift the halo applied).
+    col_built: Vec<u32>,
+    frame_built: Vec<i64>,
+    ghost_v: Vec<[f64; 3]>,
+    changed: Vec<bool>,
+    copies: Vec<LaCopy>,
+    work: LaWork,
+    /// Momentum given to each frozen body in the last step.
+    pub impulse: Vec<[f64; 3]>,
+    pub exchanges: u64,
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -152,7 +178,36 @@ impl Engine {
             built: false,
             rebuilds: 0,
             fault: None,
+            la: None,
         }
+    }
+
+    /// Switches on the Lowe-Andersen step with exchange probability `prob` = Gamma dt.
+    /// The caller has checked [`lowe_andersen_layout`].
+    pub fn enable_lowe_andersen(&mut self, prob: f64, kt: f64, seed: u64, n_bodies: usize) {
+        let grid = LaGrid::new(&self.bx, self.rc).expect("checked by the scene reader");
+        let (c0, c1) = la_columns(&self.dec, &grid, self.dec.rank);
+        self.la = Some(LoweState {
+            thermostat: LoweAndersen::new(prob, kt, self.rc, seed),
+            grid,
+            c0,
+            c1,
+            col_built: Vec::new(),
+            frame_built: Vec::new(),
+            ghost_v: Vec::new(),
+            changed: Vec::new(),
+            copies: Vec::new(),
+            work: LaWork::default(),
+            impulse: vec![[0.0; 3]; n_bodies],
+            exchanges: 0,
+        });
+        if self.built {
+            self.mark_la_frames();
+        }
+    }
+
+    pub fn lowe_andersen(&self) -> Option<&LoweState> {
+        self.la.as_ref()
     }
 
     /// Builds the pair force for a thermostat choice.
@@ -167,7 +222,8 @@ impl Engine {
         gaussian: bool,
     ) -> PairKind {
         let inv_rc = 1.0 / rc;
-        if kind == "none" {
+        // Lowe-Andersen thermostats outside the pair force (step 6).
+        if kind == "none" || kind == "lowe-andersen" {
             return PairKind::Conservative(Conservative { inv_rc });
         }
         // sigma^2 = 2 gamma kBT (Eq. 3b); the noise is a Wiener increment, hence 1/sqrt(dt).
@@ -228,7 +284,115 @@ impl Engine {
         self.compute_forces();
         self.integrator
             .second_half(&mut self.p, &self.species.inv_mass, &self.species.frozen);
+        if self.la.is_some() {
+            self.lowe_andersen_step(t);
+        }
         self.check_finite();
+    }
+
+    /// Step 6. Each particle has exactly one copy, on exactly one rank, that a phase may
+    /// change; that copy's value is final for the phase and goes back to the owner.
+    fn lowe_andersen_step(&mut self, t: &dyn Transport) {
+        let Some(la) = self.la.as_mut() else { return };
+        let p = &mut self.p;
+        let (n, total) = (p.n_local, p.n_total());
+        let ncol = la.grid.n[0] as i64;
+        la.copies.clear();
+        for i in 0..total {
+            let x = &p.x[i];
+            // Frame column from the column moved since the rebuild (at most one either way):
+            // integers only, so every rank places a particle in the same cell.
+            let mut d = la.grid.cell(0, x[0]) as i64 - la.col_built[i] as i64;
+            if d > ncol / 2 {
+                d -= ncol;
+            } else if d < -ncol / 2 {
+                d += ncol;
+            }
+            let f = la.frame_built[i] + d;
+            if f >= la.c0 as i64 && f <= la.c1 as i64 {
+                la.copies.push(LaCopy {
+                    src: i as u32,
+                    col: (f - la.c0 as i64) as usize,
+                    cell_y: la.grid.cell(1, x[1]),
+                    cell_z: la.grid.cell(2, x[2]),
+                });
+            }
+        }
+        la.ghost_v.clear();
+        la.ghost_v.resize(total - n, [0.0; 3]);
+        self.halo.forward_ghosts(t, &p.v, &mut la.ghost_v, n);
+        let (species, ghost_v) = (&self.species, &la.ghost_v);
+        la.work.fill(
+            la.c0,
+            la.c1 - la.c0 + 1,
+            la.grid.n[1],
+            la.grid.n[2],
+            &la.copies,
+            |s| {
+                let s = s as usize;
+                let sp = p.species[s] as usize;
+                let im = if species.frozen[sp] {
+                    0.0
+                } else {
+                    species.inv_mass[sp]
+                };
+                let v = if s < n { p.v[s] } else { ghost_v[s - n] };
+                (p.x[s], v, p.id[s], im, p.body[s])
+            },
+        );
+        la.impulse.iter_mut().for_each(|q| *q = [0.0; 3]);
+        la.exchanges = 0;
+        for px in 0..2 {
+            if px == 1 {
+                self.halo.forward_ghosts(t, &p.v, &mut la.ghost_v, n);
+                for k in 0..la.work.src.len() {
+                    let s = la.work.src[k] as usize;
+                    la.work.v[k] = if s < n { p.v[s] } else { la.ghost_v[s - n] };
+                }
+            }
+            la.exchanges +=
+                la.thermostat
+                    .sweep(&mut la.work, &self.bx, self.step, px, &mut la.impulse);
+            la.changed.clear();
+            la.changed.resize(total - n, false);
+            for k in 0..la.work.src.len() {
+                if !la.work.column_in_phase(la.work.col[k] as usize, px) {
+                    continue;
+                }
+                let s = la.work.src[k] as usize;
+                if s < n {
+                    p.v[s] = la.work.v[k];
+                } else {
+                    la.ghost_v[s - n] = la.work.v[k];
+                    la.changed[s - n] = true;
+                }
+            }
+            self.halo
+                .reverse_changed(t, &la.ghost_v, &la.changed, n, &mut p.v);
+        }
+    }
+
+    /// After a rebuild: each copy's global column and frame column (owned: the global
+    /// column; ghosts: shifted by one period when the halo wrapped them around the box).
+    fn mark_la_frames(&mut self) {
+        let Some(la) = self.la.as_mut() else { return };
+        let p = &self.p;
+        let ncol = la.grid.n[0] as i64;
+        let last = self.dec.nranks - 1;
+        la.col_built.clear();
+        la.frame_built.clear();
+        for i in 0..p.n_total() {
+            let c = la.grid.cell(0, p.x[i][0]);
+            let shift = if i < p.n_local {
+                0
+            } else if i < self.halo.ghosts_left.1 {
+                -((self.dec.rank == 0) as i64)
+            } else {
+                (self.dec.rank == last) as i64
+            };
+            la.col_built.push(c as u32);
+            la.frame_built.push(c as i64 + shift * ncol);
+        }
     }
 
     /// True on every rank when any owned particle anywhere moved more than skin/2.
@@ -278,6 +442,7 @@ impl Engine {
         self.x_built.extend_from_slice(&self.p.x[..self.p.n_local]);
         self.built = true;
         self.rebuilds += 1;
+        self.mark_la_frames();
     }
 
     fn sort_owned(&mut self) {
@@ -375,6 +540,39 @@ impl Engine {
         }
         s
     }
+}
+
+/// Frame columns `(c0, c1)` of the Lowe-Andersen grid whose corners `rank` sweeps: from the
+/// grid column holding the slab's left edge to the one holding its right edge, so the swept
+/// cells reach at most one grid column beyond the slab on either side. Integer arithmetic,
+/// so all ranks agree.
+pub fn la_columns(dec: &Decomposition, grid: &LaGrid, rank: usize) -> (usize, usize) {
+    let start = |r: usize| dec.columns_before(r) * grid.n[0] / dec.ncx_global;
+    (start(rank), start(rank + 1))
+}
+
+/// Checks that the slabs suit the Lowe-Andersen sweep: every rank sweeps at least two grid
+/// columns, and its ghost layer (one Verlet column) covers one grid column plus half the
+/// skin beyond the slab on both sides, so every particle of the swept columns is present.
+pub fn lowe_andersen_layout(dec: &Decomposition, grid: &LaGrid, skin: f64) -> Result<(), String> {
+    for r in 0..dec.nranks {
+        let (c0, c1) = la_columns(dec, grid, r);
+        if c1 < c0 + 2 {
+            return Err(format!(
+                "rank {r} would sweep {} Lowe-Andersen cell columns (needs 2, each >= rc); use fewer ranks",
+                c1.saturating_sub(c0)
+            ));
+        }
+    }
+    // Slab edges lie at most one grid column from the swept range's, on either side.
+    let reach = grid.w[0] + 0.5 * skin;
+    if dec.cell[0] < reach {
+        return Err(format!(
+            "ghost layer {:.4} is thinner than one Lowe-Andersen cell plus half the skin ({reach:.4}); change box.length along x or run.skin",
+            dec.cell[0]
+        ));
+    }
+    Ok(())
 }
 
 #[cfg(test)]

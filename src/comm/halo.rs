@@ -3,7 +3,9 @@
 //! - **borders**: each rank sends its first and last owned column to its neighbours, which
 //!   append them as ghosts (left ghosts, then right ghosts); send ranges are remembered;
 //! - **forward**: refresh ghost positions (and v~ for DPD) from their owners, every step
-//!   between neighbour-list builds.
+//!   between neighbour-list builds; for Lowe-Andersen also the ghost velocities;
+//! - **reverse**: (Lowe-Andersen only) velocities a rank changed on ghosts go back to their
+//!   owners.
 //!
 //! Messages are flat `f64` words; integers travel as exact small values or raw bits.
 
@@ -11,8 +13,8 @@ use super::Transport;
 use crate::domain::Decomposition;
 use crate::particles::Particles;
 
-/// Words per ghost record: id, species, x.
-const GHOST_WORDS: usize = 5;
+/// Words per ghost record: id, species, body, x.
+const GHOST_WORDS: usize = 6;
 /// Words per migrating particle before its extra payload: id, species, body, x, v, vt, image.
 const MIGRATE_WORDS: usize = 15;
 
@@ -180,6 +182,76 @@ impl Halo {
             }
         }
     }
+    /// Owner velocities `owned` into `ghosts` (indexed by ghost number, i.e. particle index
+    /// minus `n_local`), one message each way.
+    pub fn forward_ghosts(
+        &mut self,
+        t: &dyn Transport,
+        owned: &[[f64; 3]],
+        ghosts: &mut [[f64; 3]],
+        n_local: usize,
+    ) {
+        self.send_left.clear();
+        self.send_right.clear();
+        for i in self.sent_left.0..self.sent_left.1 {
+            self.send_left.extend_from_slice(&owned[i]);
+        }
+        for i in self.sent_right.0..self.sent_right.1 {
+            self.send_right.extend_from_slice(&owned[i]);
+        }
+        let (gl, gr) = (self.ghosts_left, self.ghosts_right);
+        self.recv_left.resize(3 * (gl.1 - gl.0), 0.0);
+        self.recv_right.resize(3 * (gr.1 - gr.0), 0.0);
+        t.shift_known(
+            &self.send_left,
+            &self.send_right,
+            &mut self.recv_left,
+            &mut self.recv_right,
+        );
+        for (buf, range) in [(&self.recv_left, gl), (&self.recv_right, gr)] {
+            for (k, r) in buf.chunks_exact(3).enumerate() {
+                ghosts[range.0 + k - n_local] = [r[0], r[1], r[2]];
+            }
+        }
+    }
+
+    /// Reverse of [`Halo::forward_ghosts`]: every ghost whose `changed` flag is set sends
+    /// its value back, and the owner overwrites its own copy (exactly one copy of a particle
+    /// is changed per Lowe-Andersen phase, so nothing is summed).
+    pub fn reverse_changed(
+        &mut self,
+        t: &dyn Transport,
+        ghosts: &[[f64; 3]],
+        changed: &[bool],
+        n_local: usize,
+        owned: &mut [[f64; 3]],
+    ) {
+        let (gl, gr) = (self.ghosts_left, self.ghosts_right);
+        for (buf, range) in [(&mut self.send_left, gl), (&mut self.send_right, gr)] {
+            buf.clear();
+            for g in range.0 - n_local..range.1 - n_local {
+                buf.push(changed[g] as u8 as f64);
+                buf.extend_from_slice(&ghosts[g]);
+            }
+        }
+        // From the left comes what the left neighbour holds of our first column.
+        let (sl, sr) = (self.sent_left, self.sent_right);
+        self.recv_left.resize(4 * (sl.1 - sl.0), 0.0);
+        self.recv_right.resize(4 * (sr.1 - sr.0), 0.0);
+        t.shift_known(
+            &self.send_left,
+            &self.send_right,
+            &mut self.recv_left,
+            &mut self.recv_right,
+        );
+        for (buf, range) in [(&self.recv_left, sl), (&self.recv_right, sr)] {
+            for (k, r) in buf.chunks_exact(4).enumerate() {
+                if r[0] != 0.0 {
+                    owned[range.0 + k] = [r[1], r[2], r[3]];
+                }
+            }
+        }
+    }
 }
 
 fn pack_ghosts(buf: &mut Vec<f64>, p: &Particles, range: (usize, usize)) {
@@ -187,6 +259,7 @@ fn pack_ghosts(buf: &mut Vec<f64>, p: &Particles, range: (usize, usize)) {
     for i in range.0..range.1 {
         buf.push(p.id[i] as f64);
         buf.push(p.species[i] as f64);
+        buf.push(p.body[i] as f64);
         buf.extend_from_slice(&p.x[i]);
     }
 }
@@ -195,7 +268,8 @@ fn unpack_ghosts(buf: &[f64], p: &mut Particles) {
     for r in buf.chunks_exact(GHOST_WORDS) {
         p.id.push(r[0] as u32);
         p.species.push(r[1] as u16);
-        p.x.push([r[2], r[3], r[4]]);
+        p.body.push(r[2] as u16);
+        p.x.push([r[3], r[4], r[5]]);
         p.vt.push([0.0; 3]);
     }
 }

@@ -34,12 +34,14 @@ pub enum Noise {
 
 #[derive(Clone, Debug, Serialize)]
 pub struct Thermostat {
-    /// "dpd" or "none" (conservative forces only, NVE).
+    /// "dpd", "lowe-andersen" or "none" (conservative forces only, NVE).
     pub kind: String,
     pub gamma: f64,
     /// Weight exponent k of w_R = (1 - r/rc)^k (Eq. 4).
     pub k: f64,
     pub noise: Noise,
+    /// Lowe-Andersen collision rate Gamma (per pair and unit time).
+    pub rate: f64,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -275,16 +277,49 @@ fn read_scene(r: &mut Reader) -> Result<Scene, InputError> {
         return Err(r.err("species", "", "too many species or bodies (limit 65534)"));
     }
 
-    let kind = r.choice("thermostat.kind", "dpd", &["dpd", "none"])?;
+    let kind = r.choice("thermostat.kind", "dpd", &["dpd", "lowe-andersen", "none"])?;
+    let lowe = kind == "lowe-andersen";
+    // Keys of the other thermostat are errors, not silently ignored.
+    let foreign: &[&str] = if lowe {
+        &["thermostat.gamma", "thermostat.k", "thermostat.noise"]
+    } else {
+        &["thermostat.rate"]
+    };
+    for key in foreign {
+        if r.has(key) {
+            return Err(r.err(
+                key,
+                "",
+                format!("does not apply to thermostat.kind = \"{kind}\""),
+            ));
+        }
+    }
     let thermostat = Thermostat {
-        gamma: r.non_negative("thermostat.gamma", Some(4.5))?,
-        k: r.positive("thermostat.k", Some(1.0))?,
-        noise: match r
-            .choice("thermostat.noise", "uniform", &["uniform", "gaussian"])?
-            .as_str()
-        {
-            "gaussian" => Noise::Gaussian,
-            _ => Noise::Uniform,
+        gamma: if lowe {
+            0.0
+        } else {
+            r.non_negative("thermostat.gamma", Some(4.5))?
+        },
+        k: if lowe {
+            1.0
+        } else {
+            r.positive("thermostat.k", Some(1.0))?
+        },
+        noise: if lowe {
+            Noise::Gaussian
+        } else {
+            match r
+                .choice("thermostat.noise", "uniform", &["uniform", "gaussian"])?
+                .as_str()
+            {
+                "gaussian" => Noise::Gaussian,
+                _ => Noise::Uniform,
+            }
+        },
+        rate: if lowe {
+            r.positive("thermostat.rate", None)?
+        } else {
+            0.0
         },
         kind,
     };
@@ -312,6 +347,31 @@ fn read_scene(r: &mut Reader) -> Result<Scene, InputError> {
     };
 
     let dt = r.positive("run.dt", None)?;
+    if lowe && thermostat.rate * dt > 1.0 {
+        return Err(r.err(
+            "thermostat.rate",
+            &thermostat.rate.to_string(),
+            format!(
+                "Gamma*dt = {} exceeds 1 (it is the exchange probability per step); lower thermostat.rate or run.dt",
+                thermostat.rate * dt
+            ),
+        ));
+    }
+    if lowe {
+        for k in 0..3 {
+            if box_length[k] < 4.0 * rc {
+                return Err(r.err(
+                    "box.length",
+                    &format!("{box_length:?}"),
+                    format!(
+                        "Lowe-Andersen needs every side at least 4 rc = {} (side {k} is {})",
+                        4.0 * rc,
+                        box_length[k]
+                    ),
+                ));
+            }
+        }
+    }
     let lambda = r.f64("run.lambda", Some(0.65))?;
     if !(0.0..=1.0).contains(&lambda) {
         return Err(r.err("run.lambda", &lambda.to_string(), "must be in [0, 1]"));

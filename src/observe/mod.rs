@@ -132,8 +132,17 @@ impl Observer {
         self.msd.as_ref().map(|m| m.stride()).unwrap_or(0)
     }
 
-    /// Fills the buffer with this rank's partial sums.
-    pub fn fill_local(&mut self, p: &Particles, mass: &[f64], frozen: &[bool]) {
+    /// Fills the buffer with this rank's partial sums. `impulse` is momentum given to each
+    /// body outside the pair forces during the last step (Lowe-Andersen), `1/dt` times it
+    /// counts as drag.
+    pub fn fill_local(
+        &mut self,
+        p: &Particles,
+        mass: &[f64],
+        frozen: &[bool],
+        impulse: &[[f64; 3]],
+        inv_dt: f64,
+    ) {
         let l = &self.layout;
         let b = &mut self.buf;
         b.iter_mut().for_each(|x| *x = 0.0);
@@ -169,6 +178,13 @@ impl Observer {
                 b[k + 1] += m;
                 for c in 0..3 {
                     b[k + 2 + c] += m * v[c];
+                }
+            }
+        }
+        if self.spec.drag {
+            for (body, q) in impulse.iter().enumerate() {
+                for c in 0..3 {
+                    b[l.drag + 3 * body + c] += q[c] * inv_dt;
                 }
             }
         }

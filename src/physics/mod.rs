@@ -4,5 +4,6 @@
 pub mod external;
 pub mod init;
 pub mod integrator;
+pub mod lowe_andersen;
 pub mod pair;
 pub mod pair_loop;
