@@ -143,6 +143,26 @@ impl PairRng {
         }
     }
 
+    /// `bits` for many pairs at once (`lo[k] <= hi[k]` already sorted), written into `out`,
+    /// as one straight-line loop the compiler can vectorise across pairs.
+    pub fn bits_batch(
+        &self,
+        step: u64,
+        purpose: Purpose,
+        lo: &[u32],
+        hi: &[u32],
+        out: &mut [[u32; 4]],
+    ) {
+        let step_hi = ((step >> 32) as u32) & 0xFFFF;
+        let c2 = step as u32;
+        let c3 = (step_hi << 16) | purpose as u32;
+        let n = out.len().min(lo.len()).min(hi.len());
+        let (lo, hi, out) = (&lo[..n], &hi[..n], &mut out[..n]);
+        for k in 0..n {
+            out[k] = philox4x32_10([lo[k], hi[k], c2, c3], self.key);
+        }
+    }
+
     /// Both Box-Muller outputs from words 0,1:
     /// r = sqrt(-2 ln u1), u1 in (0,1]; (r cos 2 pi u2, r sin 2 pi u2).
     #[inline]

@@ -310,8 +310,10 @@ impl Engine {
             }
             let f = la.frame_built[i] + d;
             if f >= la.c0 as i64 && f <= la.c1 as i64 {
+                let g = la.grid.cell(0, x[0]) as i64;
                 la.copies.push(LaCopy {
                     src: i as u32,
+                    x_shift: ((f - g) / ncol) as f64 * self.bx.length[0],
                     col: (f - la.c0 as i64) as usize,
                     cell_y: la.grid.cell(1, x[1]),
                     cell_z: la.grid.cell(2, x[2]),

@@ -58,41 +58,41 @@ impl LaGrid {
     }
 }
 
-/// Cell pairs of a block, as corner offsets (a, b) in {0,1}^3: per axis the pair is (0,0),
-/// (0,1) or (1,0), never (1,1) (that pair's home block is another one). Of each mirrored
-/// couple, the one whose first differing axis is (0,1) is kept: 1 self pair + 13.
-const BLOCK_PAIRS: [([usize; 3], [usize; 3]); 14] = block_pairs();
+/// Cell pairs of a block, as indices 4 ox + 2 oy + oz of corner offsets (a, b): per axis
+/// the pair is (0,0), (0,1) or (1,0), never (1,1) (that pair's home block is another one).
+/// Of each mirrored couple, the one whose first differing axis is (0,1) is kept: 1 self
+/// pair + 13, in a fixed order.
+const BLOCK_PAIRS: [(usize, usize); 14] = block_pairs();
 
-const fn block_pairs() -> [([usize; 3], [usize; 3]); 14] {
+const fn block_pairs() -> [(usize, usize); 14] {
     const CHOICES: [(usize, usize); 3] = [(0, 0), (0, 1), (1, 0)];
-    let mut out = [([0; 3], [0; 3]); 14];
+    let mut out = [(0, 0); 14];
     let mut m = 0;
-    let mut cx = 0;
-    while cx < 3 {
-        let mut cy = 0;
-        while cy < 3 {
-            let mut cz = 0;
-            while cz < 3 {
-                let c = [CHOICES[cx], CHOICES[cy], CHOICES[cz]];
-                // Keep the self pair and every pair whose first differing axis is (0, 1).
-                let mut keep = true;
-                let mut k = 0;
-                while k < 3 {
-                    if c[k].0 != c[k].1 {
-                        keep = c[k].0 == 0;
-                        break;
-                    }
-                    k += 1;
-                }
-                if keep {
-                    out[m] = ([c[0].0, c[1].0, c[2].0], [c[0].1, c[1].1, c[2].1]);
-                    m += 1;
-                }
-                cz += 1;
+    let mut code = 0;
+    while code < 27 {
+        let c = [
+            CHOICES[code / 9],
+            CHOICES[(code / 3) % 3],
+            CHOICES[code % 3],
+        ];
+        // Keep the self pair and every pair whose first differing axis is (0, 1).
+        let mut keep = true;
+        let mut k = 0;
+        while k < 3 {
+            if c[k].0 != c[k].1 {
+                keep = c[k].0 == 0;
+                break;
             }
-            cy += 1;
+            k += 1;
         }
-        cx += 1;
+        if keep {
+            out[m] = (
+                4 * c[0].0 + 2 * c[1].0 + c[2].0,
+                4 * c[0].1 + 2 * c[1].1 + c[2].1,
+            );
+            m += 1;
+        }
+        code += 1;
     }
     out
 }
@@ -118,15 +118,26 @@ pub struct LaWork {
     pub src: Vec<u32>,
     /// Local column (0..ncols) of each entry.
     pub col: Vec<u16>,
+    /// Per local column: the periodic x shift its copies carry (0 or a multiple of Lx).
+    pub col_shift: Vec<f64>,
     // Counting-sort scratch.
     cell_of: Vec<u32>,
     order: Vec<u32>,
     cursor: Vec<u32>,
+    // One block's pairs within rc, in sweep order: entries, separation (lower id first),
+    // and the Philox words.
+    near: Vec<(u32, u32)>,
+    sep: Vec<[f64; 4]>,
+    id_lo: Vec<u32>,
+    id_hi: Vec<u32>,
+    bits: Vec<[u32; 4]>,
 }
 
 /// One copy offered to [`LaWork::fill`].
 pub struct LaCopy {
     pub src: u32,
+    /// Periodic shift of this copy along x (a multiple of Lx).
+    pub x_shift: f64,
     pub col: usize,
     pub cell_y: usize,
     pub cell_z: usize,
@@ -179,6 +190,8 @@ impl LaWork {
         self.body.clear();
         self.src.clear();
         self.col.clear();
+        self.col_shift.clear();
+        self.col_shift.resize(ncols, 0.0);
         for &k in &self.order {
             let c = &copies[k as usize];
             let (x, v, id, im, body) = get(c.src);
@@ -189,6 +202,7 @@ impl LaWork {
             self.body.push(body);
             self.src.push(c.src);
             self.col.push(c.col as u16);
+            self.col_shift[c.col] = c.x_shift;
         }
         // Id order inside each cell (cells hold a handful: insertion sort).
         for c in 0..ncell {
@@ -277,7 +291,9 @@ impl LoweAndersen {
         exchanges
     }
 
-    #[inline]
+    /// One block in three passes: candidates by plain differences of frame coordinates
+    /// (cheap, a little generous), then the exact minimum-image test and the Philox words,
+    /// then the exchanges in order (only these read and write velocities).
     fn block(
         &self,
         w: &mut LaWork,
@@ -287,54 +303,108 @@ impl LoweAndersen {
         impulse: &mut [[f64; 3]],
     ) -> u64 {
         let (ny, nz) = (w.ny, w.nz);
-        let cell = |o: [usize; 3]| {
-            let y = (corner[1] + o[1]) % ny;
-            let z = (corner[2] + o[2]) % nz;
-            ((corner[0] + o[0]) * ny + y) * nz + z
+        // The +1 cell along y and z, wrapped, with the shift that makes it adjacent.
+        let (y1, sy) = if corner[1] + 1 == ny {
+            (0, bx.length[1])
+        } else {
+            (corner[1] + 1, 0.0)
         };
-        let mut n = 0;
-        for (a, b) in BLOCK_PAIRS {
-            let (ca, cb) = (cell(a), cell(b));
-            let (a0, a1) = (w.start[ca] as usize, w.start[ca + 1] as usize);
-            let (b0, b1) = (w.start[cb] as usize, w.start[cb + 1] as usize);
+        let (z1, sz) = if corner[2] + 1 == nz {
+            (0, bx.length[2])
+        } else {
+            (corner[2] + 1, 0.0)
+        };
+        // The block's 8 cells (index 4 ox + 2 oy + oz): entry range and frame shift (x per
+        // column, y and z where the block wraps).
+        let mut cells = [(0usize, 0usize, [0.0f64; 3]); 8];
+        for (o, c) in cells.iter_mut().enumerate() {
+            let (ox, oy, oz) = (o >> 2, (o >> 1) & 1, o & 1);
+            let y = if oy == 0 { corner[1] } else { y1 };
+            let z = if oz == 0 { corner[2] } else { z1 };
+            let k = ((corner[0] + ox) * ny + y) * nz + z;
+            let shift = [w.col_shift[corner[0] + ox], oy as f64 * sy, oz as f64 * sz];
+            *c = (w.start[k] as usize, w.start[k + 1] as usize, shift);
+        }
+        w.near.clear();
+        w.sep.clear();
+        w.bits.clear();
+        let (x, id, inv_m) = (&w.x[..], &w.id[..], &w.inv_m[..]);
+        for &(a, b) in BLOCK_PAIRS.iter() {
+            let (a0, a1, sa) = cells[a];
+            let (b0, b1, sb) = cells[b];
+            // (x_i - x_j) + (s_a - s_b) per axis is exactly what the minimum image gives
+            // for a pair within rc (its shift is +-L or 0, added once), so the cut-off test
+            // agrees to the bit with every other rank's.
+            let rel = [sa[0] - sb[0], sa[1] - sb[1], sa[2] - sb[2]];
             for i in a0..a1 {
-                let j0 = if ca == cb { i + 1 } else { b0 };
-                for j in j0..b1 {
-                    n += self.pair(w, bx, step, i, j, impulse) as u64;
+                let xi = x[i];
+                let j0 = if a == b { i + 1 } else { b0 };
+                for (j, xj) in (j0..b1).zip(&x[j0..b1]) {
+                    let d0 = (xi[0] - xj[0]) + rel[0];
+                    let d1 = (xi[1] - xj[1]) + rel[1];
+                    let d2 = (xi[2] - xj[2]) + rel[2];
+                    let r2 = d0 * d0 + d1 * d1 + d2 * d2;
+                    if r2 < self.rc2 && r2 > 0.0 {
+                        // Canonical orientation (lower id first), recomputed the same way.
+                        let (lo, hi, r) = if id[i] < id[j] {
+                            (i, j, rel)
+                        } else {
+                            (j, i, [-rel[0], -rel[1], -rel[2]])
+                        };
+                        if inv_m[lo] + inv_m[hi] != 0.0 {
+                            let (xl, xh) = (x[lo], x[hi]);
+                            w.near.push((lo as u32, hi as u32));
+                            w.sep.push([
+                                (xl[0] - xh[0]) + r[0],
+                                (xl[1] - xh[1]) + r[1],
+                                (xl[2] - xh[2]) + r[2],
+                                r2,
+                            ]);
+                        }
+                    }
                 }
             }
+        }
+        let kept = w.near.len();
+        w.id_lo.clear();
+        w.id_hi.clear();
+        for &(lo, hi) in &w.near {
+            w.id_lo.push(w.id[lo as usize]);
+            w.id_hi.push(w.id[hi as usize]);
+        }
+        w.bits.resize(kept, [0; 4]);
+        self.rng
+            .bits_batch(step, Purpose::LoweAccept, &w.id_lo, &w.id_hi, &mut w.bits);
+        let mut n = 0;
+        for k in 0..kept {
+            let bits = w.bits[k];
+            if bits[2] as u64 >= self.threshold {
+                continue;
+            }
+            let (lo, hi) = (w.near[k].0 as usize, w.near[k].1 as usize);
+            self.exchange(w, lo, hi, w.sep[k], bits, impulse);
+            n += 1;
         }
         n
     }
 
-    /// One candidate pair, computed in the canonical orientation (lower id first) so every
-    /// rank gets the same bits.
+    /// One accepted exchange; `sep` = (d, r^2) from the lower-id entry `lo` to `hi`.
     #[inline(always)]
-    fn pair(
+    fn exchange(
         &self,
         w: &mut LaWork,
-        bx: &SimBox,
-        step: u64,
-        i: usize,
-        j: usize,
+        lo: usize,
+        hi: usize,
+        sep: [f64; 4],
+        bits: [u32; 4],
         impulse: &mut [[f64; 3]],
-    ) -> bool {
-        let (lo, hi) = if w.id[i] < w.id[j] { (i, j) } else { (j, i) };
-        let d = bx.min_image(&w.x[lo], &w.x[hi]);
-        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    ) {
         let (im_lo, im_hi) = (w.inv_m[lo], w.inv_m[hi]);
-        if r2 >= self.rc2 || im_lo + im_hi == 0.0 {
-            return false;
-        }
-        let bits = self.rng.bits(step, Purpose::LoweAccept, w.id[lo], w.id[hi]);
-        if bits[2] as u64 >= self.threshold {
-            return false;
-        }
         // Box-Muller from words 0 and 1 (word 2 was the acceptance draw).
         let g = (-2.0 * u32_to_unit_open_closed(bits[0]).ln()).sqrt()
             * (std::f64::consts::TAU * u32_to_unit_closed_open(bits[1])).cos();
-        let inv_r = 1.0 / r2.sqrt();
-        let e = [d[0] * inv_r, d[1] * inv_r, d[2] * inv_r];
+        let inv_r = 1.0 / sep[3].sqrt();
+        let e = [sep[0] * inv_r, sep[1] * inv_r, sep[2] * inv_r];
         let (vl, vh) = (w.v[lo], w.v[hi]);
         let u = (vl[0] - vh[0]) * e[0] + (vl[1] - vh[1]) * e[1] + (vl[2] - vh[2]) * e[2];
         let inv_mu = im_lo + im_hi;
@@ -353,7 +423,6 @@ impl LoweAndersen {
                 }
             }
         }
-        true
     }
 }
 
@@ -367,10 +436,8 @@ mod tests {
         // up to swapping.
         let mut seen = std::collections::HashSet::new();
         for (a, b) in BLOCK_PAIRS {
-            for k in 0..3 {
-                assert!(a[k] + b[k] <= 1, "{a:?} {b:?}");
-            }
-            let key = if a <= b { (a, b) } else { (b, a) };
+            assert_eq!(a & b, 0, "{a:b} {b:b}: both on the +1 side of an axis");
+            let key = (a.min(b), a.max(b));
             assert!(seen.insert(key), "{a:?} {b:?} twice");
         }
         assert_eq!(seen.len(), 14);
@@ -401,6 +468,7 @@ mod tests {
             let (cx, cy, cz) = (g.cell(0, p[0]), g.cell(1, p[1]), g.cell(2, p[2]));
             copies.push(LaCopy {
                 src: i as u32,
+                x_shift: 0.0,
                 col: cx,
                 cell_y: cy,
                 cell_z: cz,
@@ -408,6 +476,7 @@ mod tests {
             if cx == 0 {
                 copies.push(LaCopy {
                     src: (n + i) as u32,
+                    x_shift: 4.0,
                     col: 4,
                     cell_y: cy,
                     cell_z: cz,
