@@ -16,30 +16,6 @@ steps = 20
 "#;
 
 /// The error line dpd-par printed (mpirun adds its own banner; we want exactly one line).
-fn error_lines(o: &std::process::Output) -> Vec<String> {
-    stderr(o)
-        .lines()
-        .filter(|l| l.starts_with("error:") || l.starts_with("unstable:"))
-        .map(str::to_string)
-        .collect()
-}
-
-fn expect_input_error(ranks: usize, args: &[&str], must_contain: &[&str]) {
-    let o = run(ranks, args);
-    assert_eq!(
-        o.status.code(),
-        Some(2),
-        "{args:?} on {ranks}: {}",
-        stderr(&o)
-    );
-    let lines = error_lines(&o);
-    assert_eq!(lines.len(), 1, "{args:?}: {}", stderr(&o));
-    for m in must_contain {
-        assert!(lines[0].contains(m), "{:?} lacks {m:?}", lines[0]);
-    }
-    assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
-}
-
 #[test]
 fn every_bad_input_gets_one_clear_line_and_exit_2() {
     let dir = scratch("errors");

@@ -99,3 +99,28 @@ pub fn result(file: &Path, name: &str) -> (f64, f64) {
     let e = f.get_attr_f64(&path, "stderr").unwrap();
     (v, e)
 }
+
+/// Lines of stderr that report an error or an instability.
+pub fn error_lines(o: &std::process::Output) -> Vec<String> {
+    stderr(o)
+        .lines()
+        .filter(|l| l.starts_with("error:") || l.starts_with("unstable:"))
+        .map(str::to_string)
+        .collect()
+}
+
+pub fn expect_input_error(ranks: usize, args: &[&str], must_contain: &[&str]) {
+    let o = run(ranks, args);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{args:?} on {ranks}: {}",
+        stderr(&o)
+    );
+    let lines = error_lines(&o);
+    assert_eq!(lines.len(), 1, "{args:?}: {}", stderr(&o));
+    for m in must_contain {
+        assert!(lines[0].contains(m), "{:?} lacks {m:?}", lines[0]);
+    }
+    assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+}
