@@ -9,6 +9,23 @@ log="$(mktemp)"
 trap 'rm -f "$log"' EXIT
 status=0
 cargo test --release -- --test-threads=2 "$@" 2>&1 | tee "$log" || status=$?
+# The reproduction scripts in their short modes: the pipelines run and write their tables.
+scripts_dir="$(mktemp -d)"
+trap 'rm -f "$log"; rm -rf "$scripts_dir"' EXIT
+short() { # name, then the command
+    local name="$1"
+    shift
+    if "$@" > "$scripts_dir/$name.log" 2>&1; then
+        echo "test result: ok. 1 passed; 0 failed; $name" | tee -a "$log"
+    else
+        echo "test result: FAILED. 0 passed; 1 failed; $name" | tee -a "$log"
+        tail -20 "$scripts_dir/$name.log"
+        status=1
+    fi
+}
+short "table2.sh --quick" env OUT="$scripts_dir/table2" FLUIDS="1 6" bash scripts/table2.sh --quick --checks 6
+short "fig2.sh --quick" env OUT="$scripts_dir/fig2" FLUIDS="2 6" SPEEDS="0.1 0.4" NO_PLOTS=1 \
+    TABLE2="$scripts_dir/table2/table2.csv" bash scripts/fig2.sh --quick
 passed="$(awk '/^test result:/ { for (i = 1; i <= NF; i++) if ($i ~ /^passed;?$/) s += $(i-1) } END { print s + 0 }' "$log")"
 failed="$(awk '/^test result:/ { for (i = 1; i <= NF; i++) if ($i ~ /^failed;?$/) s += $(i-1) } END { print s + 0 }' "$log")"
 echo "tests: $passed passed, $failed failed"

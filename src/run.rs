@@ -6,6 +6,7 @@ use crate::comm::Transport;
 use crate::config::{self, Scene};
 use crate::domain::{Decomposition, SimBox};
 use crate::error::Failure;
+use crate::observe::stokes::StokesReference;
 use crate::observe::{ObserveSpec, Observer};
 use crate::output::{RunOutput, Snapshot};
 use crate::particles::{Particles, NO_BODY};
@@ -520,6 +521,13 @@ fn observe_spec(scene: &Scene, n_free: usize) -> ObserveSpec {
         },
         msd: ob.msd.as_ref().map(|m| (m.window, m.origins, m.fit_from)),
         rdf: ob.rdf.as_ref().map(|r| (r.r_max, r.bins, r.every)),
+        stokes: ob.reference.as_ref().map(|r| StokesReference {
+            mu: (r.viscosity, r.viscosity_err),
+            r_se: (r.stokes_einstein_radius, r.stokes_einstein_radius_err),
+            rho: scene.density * scene.species[0].mass,
+            length: scene.box_length[0],
+            force: r.balance.then(|| total_body_force_x(scene)),
+        }),
     }
 }
 
@@ -950,6 +958,17 @@ fn print_history(h: &[(f64, f64, Vec<(&'static str, Estimate)>)]) {
     }
 }
 
+/// Total body force along x on the free particles: the mean drag in a steady state.
+fn total_body_force_x(scene: &Scene) -> f64 {
+    scene.species[0].body_force[0] * scene.n_fluid() as f64
+        + scene
+            .particles
+            .iter()
+            .filter(|p| !scene.species[p.species].frozen)
+            .map(|p| scene.species[p.species].body_force[0])
+            .sum::<f64>()
+}
+
 fn print_results(
     scene: &Scene,
     ob: &Observer,
@@ -962,13 +981,7 @@ fn print_results(
         println!("  {name:<20} {}  (n_eff {:.0})", fmt_est(e), e.n_eff);
     }
     if ob.spec.drag {
-        let f_body: f64 = scene.species[0].body_force[0] * scene.n_fluid() as f64
-            + scene
-                .particles
-                .iter()
-                .filter(|p| !scene.species[p.species].frozen)
-                .map(|p| scene.species[p.species].body_force[0])
-                .sum::<f64>();
+        let f_body = total_body_force_x(scene);
         let d = ob.drag[0].estimate();
         println!(
             "  balance: drag_x - N_free f_x = {:.5} +- {:.5} (N_free f_x = {f_body:.5}, {n_free} free particles)",

@@ -60,7 +60,7 @@ impl Level {
 }
 
 /// Mean with a statistical error bar.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Estimate {
     pub mean: f64,
     pub stderr: f64,

@@ -100,6 +100,19 @@ pub struct Observe {
     pub msd: Option<Msd>,
     pub rdf: Option<Rdf>,
     pub profile: Option<Profile>,
+    /// Fluid properties that normalise the drag on a fixed particle (Sec. III B).
+    pub reference: Option<FluidReference>,
+}
+
+/// The measured properties of the fluid (Table II or `scripts/table2.sh`).
+#[derive(Clone, Debug, Serialize)]
+pub struct FluidReference {
+    pub viscosity: f64,
+    pub viscosity_err: f64,
+    pub stokes_einstein_radius: f64,
+    pub stokes_einstein_radius_err: f64,
+    /// F for the derived numbers: the total body force (true) or the measured drag.
+    pub balance: bool,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -507,15 +520,37 @@ fn read_scene(r: &mut Reader) -> Result<Scene, InputError> {
             "needs at least one frozen particle ([[particles]])",
         ));
     }
+    let streaming_velocity = r.bool("observe.streaming_velocity", has_bodies)?;
+    let reference = if r.has("reference") {
+        let rf = FluidReference {
+            viscosity: r.positive("reference.viscosity", None)?,
+            viscosity_err: r.non_negative("reference.viscosity_err", Some(0.0))?,
+            stokes_einstein_radius: r.positive("reference.stokes_einstein_radius", None)?,
+            stokes_einstein_radius_err: r
+                .non_negative("reference.stokes_einstein_radius_err", Some(0.0))?,
+            balance: r.choice("reference.drag", "balance", &["balance", "measured"])? == "balance",
+        };
+        if !drag || !streaming_velocity {
+            return Err(r.err(
+                "reference",
+                "",
+                "normalises the drag on a fixed particle: needs a frozen particle, observe.drag and observe.streaming_velocity",
+            ));
+        }
+        Some(rf)
+    } else {
+        None
+    };
     let observe = Observe {
         every,
         momentum: r.bool("observe.momentum", false)?,
-        streaming_velocity: r.bool("observe.streaming_velocity", has_bodies)?,
+        streaming_velocity,
         drag,
         viscosity,
         msd,
         rdf,
         profile,
+        reference,
     };
 
     Ok(Scene {

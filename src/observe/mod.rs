@@ -5,6 +5,7 @@
 
 pub mod msd;
 pub mod rdf;
+pub mod stokes;
 
 use crate::domain::SimBox;
 use crate::particles::Particles;
@@ -30,6 +31,8 @@ pub struct ObserveSpec {
     /// (window, origins, fit_from)
     pub msd: Option<(f64, usize, f64)>,
     pub rdf: Option<(f64, usize, u64)>,
+    /// Fixed-particle normalisation (drag and streaming velocity are on with it).
+    pub stokes: Option<stokes::StokesReference>,
 }
 
 /// Offsets into the reduction buffer.
@@ -298,6 +301,10 @@ impl Observer {
         }
         if self.spec.streaming {
             out.push(("streaming_velocity", self.streaming[0].estimate()));
+        }
+        if let Some(r) = &self.spec.stokes {
+            let (f, u) = (self.drag[0].estimate(), self.streaming[0].estimate());
+            out.extend(stokes::single_particle(&f, &u, r));
         }
         out
     }
