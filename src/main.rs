@@ -32,6 +32,9 @@ struct Cli {
     /// Continue from a checkpoint written by output.checkpoint_every or a signal.
     #[arg(long)]
     restart: Option<String>,
+    /// Stop once every headline number has this relative standard error (e.g. 0.01).
+    #[arg(long, value_name = "REL")]
+    target_error: Option<String>,
     /// Print nothing but errors.
     #[arg(long)]
     quiet: bool,
@@ -61,6 +64,7 @@ fn main() {
             check: cli.check,
             restart: cli.restart,
             quiet: cli.quiet,
+            target_error: cli.target_error,
         };
         match run(&t, &opts, stop) {
             Ok(_) => 0,

@@ -31,6 +31,8 @@ pub struct Options {
     pub check: bool,
     pub restart: Option<String>,
     pub quiet: bool,
+    /// `--target-error REL`, validated in [`load_scene`].
+    pub target_error: Option<String>,
 }
 
 /// What a finished run reports back (rank 0 has the numbers).
@@ -48,6 +50,8 @@ const RUNAWAY_TEMPERATURE: f64 = 100.0;
 const ST_FAULT: usize = 0;
 const ST_SIGNAL: usize = 1;
 const ST_IO: usize = 2;
+/// Rank 0 found every targeted headline number at `--target-error`.
+const ST_TARGET: usize = 3;
 
 fn say(t: &dyn Transport, quiet: bool, msg: &str) {
     if t.rank() == 0 && !quiet {
@@ -69,6 +73,49 @@ fn agree(t: &dyn Transport, local: Result<(), String>) -> Result<(), String> {
     }
 }
 
+/// The `--target-error` value: a finite number in (0, 1).
+fn target_error(o: &Options) -> Result<Option<f64>, Failure> {
+    let Some(text) = &o.target_error else {
+        return Ok(None);
+    };
+    match text.parse::<f64>() {
+        Ok(v) if v > 0.0 && v < 1.0 => Ok(Some(v)),
+        _ => Err(Failure::Input(format!(
+            "{}: option '--target-error' = {text:?}: must be a relative error in (0, 1), e.g. 0.01",
+            o.scene
+        ))),
+    }
+}
+
+/// Headline numbers a target error applies to: not the transverse drag components (zero
+/// on average), and not the measured drag when the single-particle numbers use the balance.
+fn targeted(ob: &Observer) -> Vec<(&'static str, Estimate)> {
+    let balance = ob.spec.stokes.is_some_and(|s| s.force.is_some());
+    ob.headlines()
+        .into_iter()
+        .filter(|(n, _)| *n != "drag_y" && *n != "drag_z" && !(balance && *n == "drag_x"))
+        .collect()
+}
+
+/// The targeted number furthest from `rel` (name, relative error), and whether all reach it
+/// with enough independent samples for the error to be trusted.
+fn target_state(ob: &Observer, rel: f64) -> (bool, Option<(&'static str, f64)>) {
+    let mut worst: Option<(&'static str, f64)> = None;
+    let mut all = ob.samples >= 64;
+    for (name, e) in targeted(ob) {
+        let r = if e.mean != 0.0 && e.stderr.is_finite() {
+            (e.stderr / e.mean).abs()
+        } else {
+            f64::INFINITY
+        };
+        all &= r <= rel && e.n_eff >= 10.0;
+        if worst.is_none_or(|w| r > w.1) {
+            worst = Some((name, r));
+        }
+    }
+    (all, worst)
+}
+
 pub fn load_scene(t: &dyn Transport, o: &Options) -> Result<(String, Scene), Failure> {
     let mut sets = o.sets.clone();
     if let Some(out) = &o.output {
@@ -78,6 +125,7 @@ pub fn load_scene(t: &dyn Transport, o: &Options) -> Result<(String, Scene), Fai
         sets.push(format!("run.steps={n}"));
     }
     let (text, scene) = config::load(&o.scene, &sets)?;
+    target_error(o)?;
     let max = Decomposition::max_ranks(scene.box_length[0], scene.rc);
     if t.size() > max {
         return Err(Failure::Input(format!(
@@ -317,7 +365,10 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
     let mut progress = Progress::new(start_step, total_steps, t.rank() == 0 && !o.quiet);
     let mut rows = Vec::new();
     let mut gathered = Vec::new();
-    let mut status = [0i64; 3];
+    let mut status = [0i64; 4];
+    let target = target_error(o)?;
+    let mut target_met = false;
+    let mut last_target_check = 0;
     // An output error on rank 0 is agreed on at the next status reduction, so no rank waits.
     let mut io_err: Option<String> = None;
     let mut interrupted = false;
@@ -438,6 +489,17 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
                 }
             }
         }
+        // Rank 0 decides (every 16 samples); every rank learns it at the next reduction.
+        if status[ST_TARGET] != 0 {
+            target_met = true;
+            break;
+        }
+        if let Some(rel) = target {
+            if t.rank() == 0 && n % 16 == 0 && n != last_target_check {
+                last_target_check = n;
+                status[ST_TARGET] = target_state(&observer, rel).0 as i64;
+            }
+        }
     }
     let loop_seconds = progress.elapsed();
     let steps_done = engine.step - start_step;
@@ -475,6 +537,40 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
             },
         ))?;
         io(out.flush())?;
+    }
+    if let (Some(rel), Some(out)) = (target, &out) {
+        io(out.file.set_attr_f64("/parameters", "target_error", rel))?;
+        io(out.file.set_attr_str(
+            "/parameters",
+            "stopped_by",
+            if target_met {
+                "target_error"
+            } else {
+                "run.steps"
+            },
+        ))?;
+    }
+    if let (Some(rel), true) = (target, t.rank() == 0) {
+        let (_, worst) = target_state(&observer, rel);
+        let names: Vec<&str> = targeted(&observer).iter().map(|h| h.0).collect();
+        let worst = worst.map_or("no samples".into(), |(n, r)| {
+            format!("worst {n} at {r:.2e}")
+        });
+        println!(
+            "{}",
+            if target_met {
+                format!(
+                    "target error {rel:e} reached at step {} by every targeted number ({}; {worst})",
+                    engine.step,
+                    names.join(", ")
+                )
+            } else {
+                format!(
+                    "target error {rel:e} not reached: run.steps = {total_steps} ran out first ({worst}; targeted: {})",
+                    names.join(", ")
+                )
+            }
+        );
     }
     if t.rank() == 0 && !o.quiet {
         print_results(&scene, &observer, &heads, wall, n_free);
@@ -535,7 +631,7 @@ fn observe_spec(scene: &Scene, n_free: usize) -> ObserveSpec {
 fn check_status(
     t: &dyn Transport,
     e: &Engine,
-    status: &mut [i64; 3],
+    status: &mut [i64; 4],
     stop: &AtomicBool,
     io_err: &mut Option<String>,
 ) -> Result<(), Failure> {
@@ -553,6 +649,7 @@ fn check_status(
     };
     status[ST_SIGNAL] = stop.load(Ordering::Relaxed) as i64;
     status[ST_IO] = io_err.is_some() as i64;
+    // ST_TARGET is set by the caller on rank 0 and travels with this reduction.
     t.max_i64(status);
     if status[ST_IO] != 0 {
         let mine = io_err.take().map_or(Ok(()), Err);

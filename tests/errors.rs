@@ -73,6 +73,10 @@ fn every_bad_input_gets_one_clear_line_and_exit_2() {
             vec!["'thermostat.kind'", "\"lowe\"", "one of"],
         ),
         (
+            vec![g, "--target-error", "-0.5"],
+            vec!["'--target-error'", "-0.5", "(0, 1)"],
+        ),
+        (
             vec![g, "--restart", "/nonexistent.checkpoint.h5"],
             vec!["/nonexistent.checkpoint.h5"],
         ),

@@ -110,3 +110,28 @@ fn snapshots_rdf_msd_and_profile_are_written() {
     assert_eq!(rho.len(), 8);
     assert!(rho.iter().all(|r| (r - 3.0).abs() < 0.1), "{rho:?}");
 }
+
+#[test]
+fn target_error_stops_the_run_and_says_so() {
+    let dir = scratch("target");
+    let scene = write(&dir, "s.toml", FLUID6);
+    let out = dir.join("t.h5");
+    let text = run_ok(
+        1,
+        &[
+            scene.to_str().unwrap(),
+            "--target-error",
+            "0.004",
+            "--set",
+            "run.steps=100000",
+            "--output",
+            out.to_str().unwrap(),
+        ],
+    );
+    assert!(text.contains("target error 4e-3 reached at step"), "{text}");
+    let steps = read_i64(&out, "/particles/all/position/step");
+    let last = *steps.last().unwrap();
+    assert!(last < 100_000 && last > 1000, "stopped at {last}");
+    let (t, err) = result(&out, "temperature");
+    assert!(err / t <= 0.004, "{t} +- {err}");
+}
