@@ -250,6 +250,9 @@ impl Engine {
     }
 
     pub fn describe_pair(&self) -> String {
+        if self.la.is_some() {
+            return "conservative only (the thermostat is Lowe-Andersen, step 6)".into();
+        }
         self.pair.describe()
     }
 
