@@ -10,17 +10,20 @@
 //!    b. **sort** owned particles by cell (contiguous cells, contiguous halo columns);
 //!    c. **borders**: first/last owned column -> neighbours' ghosts (id, species, x);
 //!    d. **forward** v~ to the ghosts (only when the pair force needs velocities);
-//!    e. cell list and half neighbour list within rc + skin;
+//!    e. cell list and half neighbour list within rc + skin (not with Lowe-Andersen);
 //!
 //!    otherwise **forward** x (and v~) to the existing ghosts;
 //! 4. **forces**: neighbour-list pair loop (owner-computes, fixed point) + body forces;
+//!    with Lowe-Andersen instead: gather the thermostat's cell columns this rank sweeps,
+//!    find their pairs within rc in the sweep order (each pair on one rank only), sum the
+//!    conservative forces in fixed point and **reverse**-sum the ghost rows to their owners;
 //! 5. **integrate, second half**: v += dt/2 f/m;
-//! 6. **Lowe-Andersen** (only when it is the thermostat; the pair force is then
-//!    conservative only): forward v to the ghosts, gather the cell columns this rank sweeps,
-//!    sweep the four colours with even x-corner, **reverse** changed ghost velocities to
-//!    their owners, forward v again, sweep the four odd colours, reverse again.
+//! 6. **Lowe-Andersen** (only when it is the thermostat), on the pairs of step 4: forward v
+//!    to the ghosts, the exchanges of the four colours with even x-corner, **reverse**
+//!    changed ghost velocities to their owners, forward v again, the four odd colours,
+//!    reverse again.
 //!
-//! Forces need no reverse communication: a pair with a ghost is computed on both ranks. When the
+//! DPD forces need no reverse communication: a pair with a ghost is computed on both ranks. When the
 //! list is rebuilt changes no bit of the trajectory: every pair within rc is in any valid
 //! list, and each pair's force does not depend on where or when it is found.
 //! Observables, status checks and output are the driver's business (`run.rs`), after step 8.
@@ -131,6 +134,7 @@ pub struct LoweState {
     col_built: Vec<u32>,
     frame_built: Vec<i64>,
     ghost_v: Vec<[f64; 3]>,
+    ghost_acc: Vec<[i64; 3]>,
     changed: Vec<bool>,
     copies: Vec<LaCopy>,
     work: LaWork,
@@ -188,13 +192,14 @@ impl Engine {
         let grid = LaGrid::new(&self.bx, self.rc).expect("checked by the scene reader");
         let (c0, c1) = la_columns(&self.dec, &grid, self.dec.rank);
         self.la = Some(LoweState {
-            thermostat: LoweAndersen::new(prob, kt, self.rc, seed),
+            thermostat: LoweAndersen::new(prob, kt, seed),
             grid,
             c0,
             c1,
             col_built: Vec::new(),
             frame_built: Vec::new(),
             ghost_v: Vec::new(),
+            ghost_acc: Vec::new(),
             changed: Vec::new(),
             copies: Vec::new(),
             work: LaWork::default(),
@@ -263,7 +268,7 @@ impl Engine {
     /// Rebuild (step 3a-e) and forces: used before the first step, and by tests.
     pub fn refresh_forces(&mut self, t: &dyn Transport) {
         self.rebuild(t);
-        self.compute_forces();
+        self.compute_forces(t);
     }
 
     /// One full step t -> t + dt (see the module doc for the order).
@@ -284,7 +289,7 @@ impl Engine {
             };
             self.halo.forward(t, &mut self.p.x, vt);
         }
-        self.compute_forces();
+        self.compute_forces(t);
         self.integrator
             .second_half(&mut self.p, &self.species.inv_mass, &self.species.frozen);
         if self.la.is_some() {
@@ -293,11 +298,13 @@ impl Engine {
         self.check_finite();
     }
 
-    /// Step 6. Each particle has exactly one copy, on exactly one rank, that a phase may
-    /// change; that copy's value is final for the phase and goes back to the owner.
-    fn lowe_andersen_step(&mut self, t: &dyn Transport) {
-        let Some(la) = self.la.as_mut() else { return };
-        let p = &mut self.p;
+    /// Step 4 with Lowe-Andersen: the cell columns this rank sweeps are gathered, every pair
+    /// within rc of their blocks is found once (in the order step 6 needs) and its
+    /// conservative force summed in fixed point; the rows of ghost copies go back to their
+    /// owners. Replaces the neighbour-list loop: the pairs are needed in this order anyway.
+    fn lowe_andersen_forces(&mut self, t: &dyn Transport) -> Option<Overflow> {
+        let la = self.la.as_mut()?;
+        let p = &self.p;
         let (n, total) = (p.n_local, p.n_total());
         let ncol = la.grid.n[0] as i64;
         la.copies.clear();
@@ -305,7 +312,8 @@ impl Engine {
             let x = &p.x[i];
             // Frame column from the column moved since the rebuild (at most one either way):
             // integers only, so every rank places a particle in the same cell.
-            let mut d = la.grid.cell(0, x[0]) as i64 - la.col_built[i] as i64;
+            let g = la.grid.cell(0, x[0]) as i64;
+            let mut d = g - la.col_built[i] as i64;
             if d > ncol / 2 {
                 d -= ncol;
             } else if d < -ncol / 2 {
@@ -313,9 +321,9 @@ impl Engine {
             }
             let f = la.frame_built[i] + d;
             if f >= la.c0 as i64 && f <= la.c1 as i64 {
-                let g = la.grid.cell(0, x[0]) as i64;
                 la.copies.push(LaCopy {
                     src: i as u32,
+                    id: p.id[i],
                     x_shift: ((f - g) / ncol) as f64 * self.bx.length[0],
                     col: (f - la.c0 as i64) as usize,
                     cell_y: la.grid.cell(1, x[1]),
@@ -323,10 +331,7 @@ impl Engine {
                 });
             }
         }
-        la.ghost_v.clear();
-        la.ghost_v.resize(total - n, [0.0; 3]);
-        self.halo.forward_ghosts(t, &p.v, &mut la.ghost_v, n);
-        let (species, ghost_v) = (&self.species, &la.ghost_v);
+        let species = &self.species;
         la.work.fill(
             la.c0,
             la.c1 - la.c0 + 1,
@@ -335,29 +340,62 @@ impl Engine {
             &la.copies,
             |s| {
                 let s = s as usize;
-                let sp = p.species[s] as usize;
-                let im = if species.frozen[sp] {
+                let sp = p.species[s];
+                let im = if species.frozen[sp as usize] {
                     0.0
                 } else {
-                    species.inv_mass[sp]
+                    species.inv_mass[sp as usize]
                 };
-                let v = if s < n { p.v[s] } else { ghost_v[s - n] };
-                (p.x[s], v, p.id[s], im, p.body[s])
+                (p.x[s], sp, im, p.body[s])
             },
         );
+        la.work.find_pairs(&self.bx, self.rc);
+        let tables = &self.tables;
+        let overflow = match &self.pair {
+            PairKind::Conservative(f) => la.work.pair_forces(f, |a, b| tables.a(a, b)),
+            _ => unreachable!("Lowe-Andersen runs with the conservative force only"),
+        };
+        la.ghost_acc.clear();
+        la.ghost_acc.resize(total - n, [0; 3]);
+        for (k, &s) in la.work.src.iter().enumerate() {
+            let s = s as usize;
+            let row = if s < n {
+                &mut self.acc[s]
+            } else {
+                &mut la.ghost_acc[s - n]
+            };
+            for c in 0..3 {
+                row[c] += la.work.acc[k][c];
+            }
+        }
+        self.halo.reverse_sum(t, &la.ghost_acc, n, &mut self.acc);
+        overflow
+    }
+
+    /// Step 6, on the pairs step 4 found (positions have not moved since). Each particle has
+    /// exactly one copy, on exactly one rank, that a phase may change; that copy's value is
+    /// final for the phase and goes back to the owner.
+    fn lowe_andersen_step(&mut self, t: &dyn Transport) {
+        let Some(la) = self.la.as_mut() else { return };
+        let p = &mut self.p;
+        let (n, total) = (p.n_local, p.n_total());
+        la.thermostat.draw(&mut la.work, self.step);
+        la.ghost_v.clear();
+        la.ghost_v.resize(total - n, [0.0; 3]);
         la.impulse.iter_mut().for_each(|q| *q = [0.0; 3]);
         la.exchanges = 0;
         for px in 0..2 {
-            if px == 1 {
-                self.halo.forward_ghosts(t, &p.v, &mut la.ghost_v, n);
-                for k in 0..la.work.src.len() {
-                    let s = la.work.src[k] as usize;
-                    la.work.v[k] = if s < n { p.v[s] } else { la.ghost_v[s - n] };
+            self.halo.forward_ghosts(t, &p.v, &mut la.ghost_v, n);
+            let (v, gv) = (&p.v, &la.ghost_v);
+            la.work.load_v(|s| {
+                let s = s as usize;
+                if s < n {
+                    v[s]
+                } else {
+                    gv[s - n]
                 }
-            }
-            la.exchanges +=
-                la.thermostat
-                    .sweep(&mut la.work, &self.bx, self.step, px, &mut la.impulse);
+            });
+            la.exchanges += la.thermostat.sweep(&mut la.work, px, &mut la.impulse);
             la.changed.clear();
             la.changed.resize(total - n, false);
             for k in 0..la.work.src.len() {
@@ -428,6 +466,18 @@ impl Engine {
         if self.pair.needs_velocity() {
             self.halo.forward(t, &mut self.p.vt, None);
         }
+        // Lowe-Andersen scenes find their pairs in the thermostat's cells (step 4).
+        if self.la.is_none() {
+            self.build_list();
+        }
+        self.x_built.clear();
+        self.x_built.extend_from_slice(&self.p.x[..self.p.n_local]);
+        self.built = true;
+        self.rebuilds += 1;
+        self.mark_la_frames();
+    }
+
+    fn build_list(&mut self) {
         self.cells.build(
             &self.dec,
             &self.p,
@@ -443,11 +493,6 @@ impl Engine {
             &self.p,
             &mut self.pair_scratch,
         );
-        self.x_built.clear();
-        self.x_built.extend_from_slice(&self.p.x[..self.p.n_local]);
-        self.built = true;
-        self.rebuilds += 1;
-        self.mark_la_frames();
     }
 
     fn sort_owned(&mut self) {
@@ -478,11 +523,18 @@ impl Engine {
     }
 
     #[inline(never)]
-    fn compute_forces(&mut self) {
+    fn compute_forces(&mut self, t: &dyn Transport) {
         let n = self.p.n_local;
         self.acc.clear();
         self.acc.resize(n, [0; 3]);
         self.pair.set_step(self.step);
+        if self.la.is_some() {
+            if let Some(o) = self.lowe_andersen_forces(t) {
+                self.fault.get_or_insert(Fault::Overflow(o));
+            }
+            self.finish_forces();
+            return;
+        }
         let (cells, bx, rc, tables, p, acc) = (
             &self.nlist,
             &self.bx,
@@ -501,6 +553,12 @@ impl Engine {
         if let Some(o) = overflow {
             self.fault.get_or_insert(Fault::Overflow(o));
         }
+        self.finish_forces();
+    }
+
+    /// Fixed-point pair sums to forces, plus the body forces.
+    fn finish_forces(&mut self) {
+        let n = self.p.n_local;
         let inv = 1.0 / FORCE_SCALE;
         let active = self.body.is_active();
         for i in 0..n {

@@ -215,6 +215,40 @@ impl Halo {
         }
     }
 
+    /// Reverse with a sum: fixed-point force rows of the ghosts go back to their owners and
+    /// are added (integer sums, so the order does not matter). Rows travel as raw bits.
+    pub fn reverse_sum(
+        &mut self,
+        t: &dyn Transport,
+        ghosts: &[[i64; 3]],
+        n_local: usize,
+        owned: &mut [[i64; 3]],
+    ) {
+        let (gl, gr) = (self.ghosts_left, self.ghosts_right);
+        for (buf, range) in [(&mut self.send_left, gl), (&mut self.send_right, gr)] {
+            buf.clear();
+            for g in range.0 - n_local..range.1 - n_local {
+                buf.extend(ghosts[g].iter().map(|&q| f64::from_bits(q as u64)));
+            }
+        }
+        let (sl, sr) = (self.sent_left, self.sent_right);
+        self.recv_left.resize(3 * (sl.1 - sl.0), 0.0);
+        self.recv_right.resize(3 * (sr.1 - sr.0), 0.0);
+        t.shift_known(
+            &self.send_left,
+            &self.send_right,
+            &mut self.recv_left,
+            &mut self.recv_right,
+        );
+        for (buf, range) in [(&self.recv_left, sl), (&self.recv_right, sr)] {
+            for (k, r) in buf.chunks_exact(3).enumerate() {
+                for c in 0..3 {
+                    owned[range.0 + k][c] += r[c].to_bits() as i64;
+                }
+            }
+        }
+    }
+
     /// Reverse of [`Halo::forward_ghosts`]: every ghost whose `changed` flag is set sends
     /// its value back, and the owner overwrites its own copy (exactly one copy of a particle
     /// is changed per Lowe-Andersen phase, so nothing is summed).

@@ -1,6 +1,7 @@
-//! Communication: a small [`Transport`] (the only code that calls MPI) and the three halo
-//! verbs built on it in [`halo`]: exchange (migration), borders (ghost creation) and forward
-//! (ghost field refresh). Owner-computes pair forces need no reverse communication.
+//! Communication: a small [`Transport`] (the only code that calls MPI) and the four halo
+//! verbs built on it in [`halo`]: exchange (migration), borders (ghost creation), forward
+//! (ghost field refresh) and reverse (ghost rows back to their owners: Lowe-Andersen only;
+//! owner-computes DPD forces need none).
 
 pub mod halo;
 pub mod local;

@@ -16,6 +16,8 @@
 //! This module is pure physics: it sweeps a [`LaWork`] set that the engine filled with the
 //! copies (owned and ghost) of the cell columns a rank is responsible for.
 
+use super::pair::PairForce;
+use super::pair_loop::{fixed_pair_force, Overflow};
 use crate::domain::SimBox;
 use crate::rng::{u32_to_unit_closed_open, u32_to_unit_open_closed, PairRng, Purpose};
 
@@ -110,6 +112,7 @@ pub struct LaWork {
     pub x: Vec<[f64; 3]>,
     pub v: Vec<[f64; 3]>,
     pub id: Vec<u32>,
+    pub species: Vec<u16>,
     /// 1/m, 0 for frozen particles (they act as infinite masses).
     pub inv_m: Vec<f64>,
     /// Body of a frozen entry (for the drag), `u16::MAX` otherwise.
@@ -124,18 +127,22 @@ pub struct LaWork {
     cell_of: Vec<u32>,
     order: Vec<u32>,
     cursor: Vec<u32>,
-    // One block's pairs within rc, in sweep order: entries, separation (lower id first),
-    // and the Philox words.
-    near: Vec<(u32, u32)>,
-    sep: Vec<[f64; 4]>,
+    /// The pairs within rc in sweep order (lower id first), their separation (d, r^2),
+    /// where each colour starts, and their Philox words.
+    pub pairs: Vec<(u32, u32)>,
+    pub seps: Vec<[f64; 4]>,
+    pub colour_start: [usize; 9],
+    bits: Vec<[u32; 4]>,
     id_lo: Vec<u32>,
     id_hi: Vec<u32>,
-    bits: Vec<[u32; 4]>,
+    /// Fixed-point pair forces per entry.
+    pub acc: Vec<[i64; 3]>,
 }
 
 /// One copy offered to [`LaWork::fill`].
 pub struct LaCopy {
     pub src: u32,
+    pub id: u32,
     /// Periodic shift of this copy along x (a multiple of Lx).
     pub x_shift: f64,
     pub col: usize,
@@ -145,7 +152,7 @@ pub struct LaCopy {
 
 impl LaWork {
     /// Sorts the offered copies by (cell, id) and gathers their state. `get(src)` returns
-    /// (x, v, id, 1/m or 0, body).
+    /// (x, species, 1/m or 0, body); velocities come later ([`LaWork::load_v`]).
     pub fn fill(
         &mut self,
         c0: usize,
@@ -153,7 +160,7 @@ impl LaWork {
         ny: usize,
         nz: usize,
         copies: &[LaCopy],
-        get: impl Fn(u32) -> ([f64; 3], [f64; 3], u32, f64, u16),
+        get: impl Fn(u32) -> ([f64; 3], u16, f64, u16),
     ) {
         self.c0 = c0;
         self.ncols = ncols;
@@ -183,9 +190,22 @@ impl LaWork {
             self.order[*slot as usize] = k as u32;
             *slot += 1;
         }
+        // Id order inside each cell (cells hold a handful: insertion sort).
+        for c in 0..ncell {
+            let (a, b) = (self.start[c] as usize, self.start[c + 1] as usize);
+            for i in a + 1..b {
+                let mut j = i;
+                while j > a
+                    && copies[self.order[j - 1] as usize].id > copies[self.order[j] as usize].id
+                {
+                    self.order.swap(j - 1, j);
+                    j -= 1;
+                }
+            }
+        }
         self.x.clear();
-        self.v.clear();
         self.id.clear();
+        self.species.clear();
         self.inv_m.clear();
         self.body.clear();
         self.src.clear();
@@ -194,37 +214,149 @@ impl LaWork {
         self.col_shift.resize(ncols, 0.0);
         for &k in &self.order {
             let c = &copies[k as usize];
-            let (x, v, id, im, body) = get(c.src);
+            let (x, species, im, body) = get(c.src);
             self.x.push(x);
-            self.v.push(v);
-            self.id.push(id);
+            self.id.push(c.id);
+            self.species.push(species);
             self.inv_m.push(im);
             self.body.push(body);
             self.src.push(c.src);
             self.col.push(c.col as u16);
             self.col_shift[c.col] = c.x_shift;
         }
-        // Id order inside each cell (cells hold a handful: insertion sort).
-        for c in 0..ncell {
-            let (a, b) = (self.start[c] as usize, self.start[c + 1] as usize);
-            for i in a + 1..b {
-                let mut j = i;
-                while j > a && self.id[j - 1] > self.id[j] {
-                    self.swap(j - 1, j);
-                    j -= 1;
+    }
+
+    /// Velocities of every entry from its source.
+    pub fn load_v(&mut self, v: impl Fn(u32) -> [f64; 3]) {
+        self.v.clear();
+        self.v.extend(self.src.iter().map(|&s| v(s)));
+    }
+
+    /// Records every pair within rc (but frozen-frozen ones) of the blocks whose corner
+    /// column is swept here, in the global order: colour by colour (x-parity slowest), block
+    /// by block, the 14 cell pairs of a block in `BLOCK_PAIRS` order, particles in id order.
+    /// `colour_start[c]` is the first pair of colour c. Entries must be `fill`ed.
+    pub fn find_pairs(&mut self, bx: &SimBox, rc: f64) {
+        let rc2 = rc * rc;
+        self.pairs.clear();
+        self.seps.clear();
+        let (ny, nz) = (self.ny, self.nz);
+        for colour in 0..8 {
+            self.colour_start[colour] = self.pairs.len();
+            let (px, py, pz) = (colour >> 2, (colour >> 1) & 1, colour & 1);
+            let mut jx = (px + 2 - self.c0 % 2) % 2;
+            while jx + 1 < self.ncols {
+                for ky in (py..ny).step_by(2) {
+                    for kz in (pz..nz).step_by(2) {
+                        self.block_pairs(bx, rc2, [jx, ky, kz]);
+                    }
+                }
+                jx += 2;
+            }
+        }
+        self.colour_start[8] = self.pairs.len();
+    }
+
+    fn block_pairs(&mut self, bx: &SimBox, rc2: f64, corner: [usize; 3]) {
+        let (ny, nz) = (self.ny, self.nz);
+        // The +1 cell along y and z, wrapped, with the shift that makes it adjacent.
+        let (y1, sy) = if corner[1] + 1 == ny {
+            (0, bx.length[1])
+        } else {
+            (corner[1] + 1, 0.0)
+        };
+        let (z1, sz) = if corner[2] + 1 == nz {
+            (0, bx.length[2])
+        } else {
+            (corner[2] + 1, 0.0)
+        };
+        // The block's 8 cells (index 4 ox + 2 oy + oz): entry range and frame shift (x per
+        // column, y and z where the block wraps).
+        let mut cells = [(0usize, 0usize, [0.0f64; 3]); 8];
+        for (o, c) in cells.iter_mut().enumerate() {
+            let (ox, oy, oz) = (o >> 2, (o >> 1) & 1, o & 1);
+            let y = if oy == 0 { corner[1] } else { y1 };
+            let z = if oz == 0 { corner[2] } else { z1 };
+            let k = ((corner[0] + ox) * ny + y) * nz + z;
+            let shift = [
+                self.col_shift[corner[0] + ox],
+                oy as f64 * sy,
+                oz as f64 * sz,
+            ];
+            *c = (self.start[k] as usize, self.start[k + 1] as usize, shift);
+        }
+        let (x, id, inv_m) = (&self.x[..], &self.id[..], &self.inv_m[..]);
+        for &(a, b) in BLOCK_PAIRS.iter() {
+            let (a0, a1, sa) = cells[a];
+            let (b0, b1, sb) = cells[b];
+            // (x_i - x_j) + (s_a - s_b) per axis is exactly what the minimum image gives
+            // for a pair within rc (its shift is +-L or 0, added once), so the cut-off test
+            // agrees to the bit with every other rank's.
+            let rel = [sa[0] - sb[0], sa[1] - sb[1], sa[2] - sb[2]];
+            for i in a0..a1 {
+                let xi = x[i];
+                let j0 = if a == b { i + 1 } else { b0 };
+                for (j, xj) in (j0..b1).zip(&x[j0..b1]) {
+                    let d0 = (xi[0] - xj[0]) + rel[0];
+                    let d1 = (xi[1] - xj[1]) + rel[1];
+                    let d2 = (xi[2] - xj[2]) + rel[2];
+                    let r2 = d0 * d0 + d1 * d1 + d2 * d2;
+                    if r2 < rc2 && r2 > 0.0 {
+                        // Canonical orientation (lower id first), recomputed the same way.
+                        let (lo, hi, r) = if id[i] < id[j] {
+                            (i, j, rel)
+                        } else {
+                            (j, i, [-rel[0], -rel[1], -rel[2]])
+                        };
+                        if inv_m[lo] + inv_m[hi] != 0.0 {
+                            let (xl, xh) = (x[lo], x[hi]);
+                            self.pairs.push((lo as u32, hi as u32));
+                            self.seps.push([
+                                (xl[0] - xh[0]) + r[0],
+                                (xl[1] - xh[1]) + r[1],
+                                (xl[2] - xh[2]) + r[2],
+                                r2,
+                            ]);
+                        }
+                    }
                 }
             }
         }
     }
 
-    fn swap(&mut self, a: usize, b: usize) {
-        self.x.swap(a, b);
-        self.v.swap(a, b);
-        self.id.swap(a, b);
-        self.inv_m.swap(a, b);
-        self.body.swap(a, b);
-        self.src.swap(a, b);
-        self.col.swap(a, b);
+    /// Pair forces of the recorded pairs in fixed point, into `acc` (one row per entry).
+    /// Every pair within rc has one home block, swept on one rank, so each is computed
+    /// once; ghost rows go back to their owners (reverse communication).
+    pub fn pair_forces<F: PairForce>(
+        &mut self,
+        force: &F,
+        a_ij: impl Fn(u16, u16) -> f64,
+    ) -> Option<Overflow> {
+        self.acc.clear();
+        self.acc.resize(self.id.len(), [0; 3]);
+        let mut overflow = None;
+        for (k, &(lo, hi)) in self.pairs.iter().enumerate() {
+            let (lo, hi) = (lo as usize, hi as usize);
+            let s = self.seps[k];
+            let a = a_ij(self.species[lo], self.species[hi]);
+            let f = force.f_over_r(s[3], 0.0, a, self.id[lo], self.id[hi]);
+            match fixed_pair_force(f, [s[0], s[1], s[2]]) {
+                Ok(q) => {
+                    for c in 0..3 {
+                        self.acc[lo][c] += q[c];
+                        self.acc[hi][c] -= q[c];
+                    }
+                }
+                Err(value) => {
+                    overflow.get_or_insert(Overflow {
+                        id_a: self.id[lo],
+                        id_b: self.id[hi],
+                        value,
+                    });
+                }
+            }
+        }
+        overflow
     }
 
     /// True when phase `px` (x-parity of the block corners) changes entries of local column
@@ -246,143 +378,46 @@ pub struct LoweAndersen {
     /// Acceptance threshold on a 32-bit word: Gamma dt 2^32.
     threshold: u64,
     kt: f64,
-    rc2: f64,
     rng: PairRng,
 }
 
 impl LoweAndersen {
     /// `prob` = Gamma dt, in (0, 1].
-    pub fn new(prob: f64, kt: f64, rc: f64, seed: u64) -> Self {
+    pub fn new(prob: f64, kt: f64, seed: u64) -> Self {
         LoweAndersen {
             threshold: (prob * 4_294_967_296.0).round() as u64,
             kt,
-            rc2: rc * rc,
             rng: PairRng::new(seed),
         }
     }
 
-    /// Sweeps the four colours of x-parity `px` over the blocks of `w` whose corner column
-    /// is one of this rank's (`0..ncols-1` locally). Adds the momentum given to each frozen
-    /// body to `impulse`. Returns the number of exchanges.
-    pub fn sweep(
-        &self,
-        w: &mut LaWork,
-        bx: &SimBox,
-        step: u64,
-        px: usize,
-        impulse: &mut [[f64; 3]],
-    ) -> u64 {
-        let mut exchanges = 0;
-        let (ny, nz) = (w.ny, w.nz);
-        let first = (px + 2 - w.c0 % 2) % 2;
-        for py in 0..2 {
-            for pz in 0..2 {
-                let mut jx = first;
-                while jx + 1 < w.ncols {
-                    for ky in (py..ny).step_by(2) {
-                        for kz in (pz..nz).step_by(2) {
-                            exchanges += self.block(w, bx, step, [jx, ky, kz], impulse);
-                        }
-                    }
-                    jx += 2;
-                }
-            }
-        }
-        exchanges
-    }
-
-    /// One block in three passes: candidates by plain differences of frame coordinates
-    /// (cheap, a little generous), then the exact minimum-image test and the Philox words,
-    /// then the exchanges in order (only these read and write velocities).
-    fn block(
-        &self,
-        w: &mut LaWork,
-        bx: &SimBox,
-        step: u64,
-        corner: [usize; 3],
-        impulse: &mut [[f64; 3]],
-    ) -> u64 {
-        let (ny, nz) = (w.ny, w.nz);
-        // The +1 cell along y and z, wrapped, with the shift that makes it adjacent.
-        let (y1, sy) = if corner[1] + 1 == ny {
-            (0, bx.length[1])
-        } else {
-            (corner[1] + 1, 0.0)
-        };
-        let (z1, sz) = if corner[2] + 1 == nz {
-            (0, bx.length[2])
-        } else {
-            (corner[2] + 1, 0.0)
-        };
-        // The block's 8 cells (index 4 ox + 2 oy + oz): entry range and frame shift (x per
-        // column, y and z where the block wraps).
-        let mut cells = [(0usize, 0usize, [0.0f64; 3]); 8];
-        for (o, c) in cells.iter_mut().enumerate() {
-            let (ox, oy, oz) = (o >> 2, (o >> 1) & 1, o & 1);
-            let y = if oy == 0 { corner[1] } else { y1 };
-            let z = if oz == 0 { corner[2] } else { z1 };
-            let k = ((corner[0] + ox) * ny + y) * nz + z;
-            let shift = [w.col_shift[corner[0] + ox], oy as f64 * sy, oz as f64 * sz];
-            *c = (w.start[k] as usize, w.start[k + 1] as usize, shift);
-        }
-        w.near.clear();
-        w.sep.clear();
-        w.bits.clear();
-        let (x, id, inv_m) = (&w.x[..], &w.id[..], &w.inv_m[..]);
-        for &(a, b) in BLOCK_PAIRS.iter() {
-            let (a0, a1, sa) = cells[a];
-            let (b0, b1, sb) = cells[b];
-            // (x_i - x_j) + (s_a - s_b) per axis is exactly what the minimum image gives
-            // for a pair within rc (its shift is +-L or 0, added once), so the cut-off test
-            // agrees to the bit with every other rank's.
-            let rel = [sa[0] - sb[0], sa[1] - sb[1], sa[2] - sb[2]];
-            for i in a0..a1 {
-                let xi = x[i];
-                let j0 = if a == b { i + 1 } else { b0 };
-                for (j, xj) in (j0..b1).zip(&x[j0..b1]) {
-                    let d0 = (xi[0] - xj[0]) + rel[0];
-                    let d1 = (xi[1] - xj[1]) + rel[1];
-                    let d2 = (xi[2] - xj[2]) + rel[2];
-                    let r2 = d0 * d0 + d1 * d1 + d2 * d2;
-                    if r2 < self.rc2 && r2 > 0.0 {
-                        // Canonical orientation (lower id first), recomputed the same way.
-                        let (lo, hi, r) = if id[i] < id[j] {
-                            (i, j, rel)
-                        } else {
-                            (j, i, [-rel[0], -rel[1], -rel[2]])
-                        };
-                        if inv_m[lo] + inv_m[hi] != 0.0 {
-                            let (xl, xh) = (x[lo], x[hi]);
-                            w.near.push((lo as u32, hi as u32));
-                            w.sep.push([
-                                (xl[0] - xh[0]) + r[0],
-                                (xl[1] - xh[1]) + r[1],
-                                (xl[2] - xh[2]) + r[2],
-                                r2,
-                            ]);
-                        }
-                    }
-                }
-            }
-        }
-        let kept = w.near.len();
+    /// Philox words of every recorded pair: acceptance and Gaussian depend on the pair and
+    /// the step only, so they are drawn once for both phases.
+    pub fn draw(&self, w: &mut LaWork, step: u64) {
         w.id_lo.clear();
         w.id_hi.clear();
-        for &(lo, hi) in &w.near {
+        for &(lo, hi) in &w.pairs {
             w.id_lo.push(w.id[lo as usize]);
             w.id_hi.push(w.id[hi as usize]);
         }
-        w.bits.resize(kept, [0; 4]);
+        w.bits.clear();
+        w.bits.resize(w.pairs.len(), [0; 4]);
         self.rng
             .bits_batch(step, Purpose::LoweAccept, &w.id_lo, &w.id_hi, &mut w.bits);
+    }
+
+    /// The exchanges of the four colours of x-parity `px`, in the recorded order (after
+    /// [`LaWork::find_pairs`] and [`LoweAndersen::draw`]). Adds the momentum given to each
+    /// frozen body to `impulse`. Returns the number of exchanges.
+    pub fn sweep(&self, w: &mut LaWork, px: usize, impulse: &mut [[f64; 3]]) -> u64 {
         let mut n = 0;
-        for k in 0..kept {
+        for k in w.colour_start[4 * px]..w.colour_start[4 * px + 4] {
             let bits = w.bits[k];
             if bits[2] as u64 >= self.threshold {
                 continue;
             }
-            let (lo, hi) = (w.near[k].0 as usize, w.near[k].1 as usize);
-            self.exchange(w, lo, hi, w.sep[k], bits, impulse);
+            let (lo, hi) = (w.pairs[k].0 as usize, w.pairs[k].1 as usize);
+            self.exchange(w, lo, hi, w.seps[k], bits, impulse);
             n += 1;
         }
         n
@@ -443,8 +478,8 @@ mod tests {
         assert_eq!(seen.len(), 14);
     }
 
-    /// A small periodic box swept on one "rank": momentum is exact to round-off, and the
-    /// relative velocity of every accepted pair is resampled.
+    /// A small periodic box swept on one "rank": every pair within rc found once with the
+    /// minimum image's bits, forces summing to zero exactly, momentum exact to round-off.
     #[test]
     fn exchanges_conserve_momentum() {
         let bx = SimBox::new([4.0, 4.0, 5.0]);
@@ -468,6 +503,7 @@ mod tests {
             let (cx, cy, cz) = (g.cell(0, p[0]), g.cell(1, p[1]), g.cell(2, p[2]));
             copies.push(LaCopy {
                 src: i as u32,
+                id: i as u32,
                 x_shift: 0.0,
                 col: cx,
                 cell_y: cy,
@@ -476,6 +512,7 @@ mod tests {
             if cx == 0 {
                 copies.push(LaCopy {
                     src: (n + i) as u32,
+                    id: i as u32,
                     x_shift: 4.0,
                     col: 4,
                     cell_y: cy,
@@ -483,35 +520,54 @@ mod tests {
                 });
             }
         }
-        let la = LoweAndersen::new(1.0, 1.0, 1.0, 7);
-        let mut vel = v.clone();
         let mut w = LaWork::default();
+        w.fill(0, 5, 4, 4, &copies, |s| {
+            (x[s as usize % n], 0, 1.0, u16::MAX)
+        });
+        w.find_pairs(&bx, 1.0);
+        // Every pair within rc is found exactly once, with the minimum image's bits.
+        let mut within = std::collections::BTreeMap::new();
+        for i in 0..n {
+            for j in i + 1..n {
+                let d = bx.min_image(&x[i], &x[j]);
+                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                if r2 < 1.0 {
+                    within.insert((i as u32, j as u32), [d[0], d[1], d[2], r2]);
+                }
+            }
+        }
+        assert_eq!(w.pairs.len(), within.len());
+        for (k, &(lo, hi)) in w.pairs.iter().enumerate() {
+            let key = (w.id[lo as usize], w.id[hi as usize]);
+            let want = within[&key];
+            let got = w.seps[k];
+            for c in 0..4 {
+                assert_eq!(got[c].to_bits(), want[c].to_bits(), "pair {key:?}");
+            }
+        }
+        // Fixed-point forces: zero in total (Newton's third law holds exactly).
+        let f = crate::physics::pair::Conservative { inv_rc: 1.0 };
+        assert!(w.pair_forces(&f, |_, _| 25.0).is_none());
+        let sum = w.acc.iter().fold(0i64, |s, q| s + q[0] + q[1] + q[2]);
+        assert_eq!(sum, 0);
+
+        let la = LoweAndersen::new(1.0, 1.0, 7);
+        la.draw(&mut w, 3);
+        let mut vel = v.clone();
         let mut total = 0;
         for px in 0..2 {
-            w.fill(0, 5, 4, 4, &copies, |s| {
-                let i = s as usize % n;
-                (x[i], vel[i], i as u32, 1.0, u16::MAX)
-            });
-            total += la.sweep(&mut w, &bx, 3, px, &mut []);
+            w.load_v(|s| vel[s as usize % n]);
+            total += la.sweep(&mut w, px, &mut []);
             for k in 0..w.id.len() {
                 if w.column_in_phase(w.col[k] as usize, px) {
                     vel[w.src[k] as usize % n] = w.v[k];
                 }
             }
         }
-        assert!(total > 0);
+        // Gamma dt = 1 accepts every pair.
+        assert_eq!(total as usize, within.len());
         let before: f64 = v.iter().map(|q| q[0] + q[1] + q[2]).sum();
         let after: f64 = vel.iter().map(|q| q[0] + q[1] + q[2]).sum();
         assert!((before - after).abs() < 1e-12, "{before} vs {after}");
-        // Every pair within rc was a candidate exactly once: Gamma dt = 1 accepts all, so
-        // the exchange count equals the number of pairs within rc.
-        let mut within = 0;
-        for i in 0..n {
-            for j in i + 1..n {
-                let d = bx.min_image(&x[i], &x[j]);
-                within += (d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < 1.0) as u64;
-            }
-        }
-        assert_eq!(total, within);
     }
 }

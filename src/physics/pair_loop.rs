@@ -26,6 +26,21 @@ fn to_fixed(x: f64) -> i64 {
     ((x * FORCE_SCALE + ROUND_MAGIC).to_bits() as i64) - (ROUND_MAGIC.to_bits() as i64)
 }
 
+/// The fixed-point force of one pair, `round(s d 2^32)` per component, or the largest
+/// component (NaN if not finite) when it is beyond [`FORCE_LIMIT`].
+#[inline(always)]
+pub fn fixed_pair_force(s: f64, d: [f64; 3]) -> Result<[i64; 3], f64> {
+    let f = [s * d[0], s * d[1], s * d[2]];
+    if f[0].abs() < FORCE_LIMIT && f[1].abs() < FORCE_LIMIT && f[2].abs() < FORCE_LIMIT {
+        return Ok([to_fixed(f[0]), to_fixed(f[1]), to_fixed(f[2])]);
+    }
+    Err(if f.iter().any(|v| !v.is_finite()) {
+        f64::NAN
+    } else {
+        f.iter().fold(0.0f64, |a, v| a.max(v.abs()))
+    })
+}
+
 /// Half-shell of the 26 neighbour cells: the 13 with (dx, dy, dz) lexicographically positive.
 const HALF_SHELL: [(i32, i32, i32); 13] = [
     (0, 0, 1),
@@ -115,6 +130,12 @@ pub struct PairTables {
 }
 
 impl PairTables {
+    /// a_ij of two species.
+    #[inline(always)]
+    pub fn a(&self, si: u16, sj: u16) -> f64 {
+        self.a_ij[si as usize * self.n_species + sj as usize]
+    }
+
     pub fn new(a: &[f64], frozen: &[bool]) -> Self {
         let n = a.len();
         let mut a_ij = vec![0.0; n * n];
@@ -465,23 +486,17 @@ fn flush<F: PairForce>(
     let n_local = p.n_local;
     for k in 0..m {
         let (i, j) = (bt.bi[k] as usize, bt.bj[k] as usize);
-        let s = bt.out[k];
-        let d = bt.d[k];
-        let f = [s * d[0], s * d[1], s * d[2]];
-        if !(f[0].abs() < FORCE_LIMIT && f[1].abs() < FORCE_LIMIT && f[2].abs() < FORCE_LIMIT) {
-            let worst = if f.iter().any(|v| !v.is_finite()) {
-                f64::NAN
-            } else {
-                f.iter().fold(0.0f64, |a, v| a.max(v.abs()))
-            };
-            overflow.get_or_insert(Overflow {
-                id_a: p.id[i],
-                id_b: p.id[j],
-                value: worst,
-            });
-            continue;
-        }
-        let q = [to_fixed(f[0]), to_fixed(f[1]), to_fixed(f[2])];
+        let q = match fixed_pair_force(bt.out[k], bt.d[k]) {
+            Ok(q) => q,
+            Err(worst) => {
+                overflow.get_or_insert(Overflow {
+                    id_a: p.id[i],
+                    id_b: p.id[j],
+                    value: worst,
+                });
+                continue;
+            }
+        };
         if i < n_local {
             let a = &mut acc[i];
             a[0] += q[0];
