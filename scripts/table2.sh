@@ -7,6 +7,7 @@
 #   scripts/table2.sh --quick            # 600 steps each: checks the pipeline (CI)
 #   scripts/table2.sh --checks "5 6"     # also halve g and halve dt for these fluids
 #   FLUIDS="6 7" RANKS=1 OUT=results/t2 scripts/table2.sh
+#   REUSE=1 scripts/table2.sh --checks "1 5"   # keep finished runs, add the checks
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 quick=0
@@ -31,9 +32,12 @@ if [ "$quick" = 1 ]; then
 fi
 
 key() { sed -nE "s/^$2 = ([-0-9.e]+).*/\1/p" "$1" | head -1; }
-run() { # scene tag [extra args] -> OUT/runs/tag.log
+run() { # scene tag [extra args] -> OUT/runs/tag.log (REUSE=1 keeps a finished one)
     local scene="$1" tag="$2"
     shift 2
+    if [ "${REUSE:-0}" = 1 ] && grep -q '^results' "$out/runs/$tag.log" 2> /dev/null; then
+        return
+    fi
     mpirun -n "$ranks" target/release/dpd-par "$scene" --output "$out/runs/$tag.h5" "${short[@]}" "$@" \
         > "$out/runs/$tag.log" 2> "$out/runs/$tag.err" || {
         echo "table2.sh: $scene failed:" >&2
