@@ -47,6 +47,7 @@ row() { # rate dt -> table row
     echo "|---|---|---|---|---|"
 } > "$md"
 for g in 5 10 25 50 75 100; do row "$g" 0.01; done
-for d in 0.0025 0.005 0.02 0.03 0.04 0.05; do row 10 "$d"; done
+for d in 0.0025 0.005 0.02 0.03 0.04 0.05 0.07 0.1; do row 10 "$d"; done
+for d in 0.15 0.2; do row 5 "$d"; done
 for d in 0.0025 0.005 0.00666; do row 150 "$d"; done
 cat "$md"
