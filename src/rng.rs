@@ -75,6 +75,13 @@ pub fn u32_to_symmetric(x: u32) -> f64 {
     (x as f64 + 0.5) * TWO_POW_M31 - 1.0
 }
 
+/// Counter words 2 and 3: step mod 2^32, and (step >> 32 & 0xFFFF) << 16 | purpose.
+#[inline(always)]
+fn counter_tail(step: u64, purpose: Purpose) -> (u32, u32) {
+    let step_hi = ((step >> 32) as u32) & 0xFFFF;
+    (step as u32, (step_hi << 16) | purpose as u32)
+}
+
 /// Independent random streams; part of the counter, so streams never overlap.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(u32)]
@@ -106,10 +113,8 @@ impl PairRng {
     /// same number (Newton's third law). Steps are unique up to 2^48.
     #[inline]
     pub fn bits(&self, step: u64, purpose: Purpose, a: u32, b: u32) -> [u32; 4] {
-        let lo = a.min(b);
-        let hi = a.max(b);
-        let step_hi = ((step >> 32) as u32) & 0xFFFF;
-        let ctr = [lo, hi, step as u32, (step_hi << 16) | purpose as u32];
+        let (c2, c3) = counter_tail(step, purpose);
+        let ctr = [a.min(b), a.max(b), c2, c3];
         philox4x32_10(ctr, self.key)
     }
 
@@ -132,9 +137,7 @@ impl PairRng {
         hi: &[u32],
         out: &mut [f64],
     ) {
-        let step_hi = ((step >> 32) as u32) & 0xFFFF;
-        let c2 = step as u32;
-        let c3 = (step_hi << 16) | purpose as u32;
+        let (c2, c3) = counter_tail(step, purpose);
         let n = out.len().min(lo.len()).min(hi.len());
         let (lo, hi, out) = (&lo[..n], &hi[..n], &mut out[..n]);
         for k in 0..n {
@@ -153,9 +156,7 @@ impl PairRng {
         hi: &[u32],
         out: &mut [[u32; 4]],
     ) {
-        let step_hi = ((step >> 32) as u32) & 0xFFFF;
-        let c2 = step as u32;
-        let c3 = (step_hi << 16) | purpose as u32;
+        let (c2, c3) = counter_tail(step, purpose);
         let n = out.len().min(lo.len()).min(hi.len());
         let (lo, hi, out) = (&lo[..n], &hi[..n], &mut out[..n]);
         for k in 0..n {

@@ -132,18 +132,7 @@ momentum = true
 
 #[test]
 fn temperature_holds_at_gamma_dt_one_and_momentum_is_exact() {
-    let dir = scratch("la-temp");
-    let scene = write(&dir, "scene.toml", PURE);
-    let out = dir.join("t.h5");
-    run_ok(
-        2,
-        &[
-            scene.to_str().unwrap(),
-            "--quiet",
-            "--output",
-            out.to_str().unwrap(),
-        ],
-    );
+    let out = run_scene(2, &scratch("la-temp"), "t", PURE);
     let (t, err) = result(&out, "temperature");
     assert!(err > 0.0 && err < 0.003, "stderr {err}");
     assert!(

@@ -27,18 +27,7 @@ momentum = true
 
 #[test]
 fn fluid6_temperature_is_within_one_percent_and_momentum_is_conserved() {
-    let dir = scratch("fluid6");
-    let scene = write(&dir, "s.toml", FLUID6);
-    let out = dir.join("f6.h5");
-    run_ok(
-        2,
-        &[
-            scene.to_str().unwrap(),
-            "--quiet",
-            "--output",
-            out.to_str().unwrap(),
-        ],
-    );
+    let out = run_scene(2, &scratch("fluid6"), "f6", FLUID6);
     let (t, err) = result(&out, "temperature");
     assert!(err > 0.0 && err < 0.003, "stderr {err}");
     assert!((t - 1.0).abs() < 0.01, "<kBT> = {t} +- {err}");

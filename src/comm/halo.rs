@@ -159,16 +159,8 @@ impl Halo {
             }
         }
         // Ghost counts are known since borders, so no size exchange is needed.
-        self.recv_left
-            .resize(w * (self.ghosts_left.1 - self.ghosts_left.0), 0.0);
-        self.recv_right
-            .resize(w * (self.ghosts_right.1 - self.ghosts_right.0), 0.0);
-        t.shift_known(
-            &self.send_left,
-            &self.send_right,
-            &mut self.recv_left,
-            &mut self.recv_right,
-        );
+        let (gl, gr) = (self.ghosts_left, self.ghosts_right);
+        self.shift_sized(t, w * (gl.1 - gl.0), w * (gr.1 - gr.0));
         for (buf, range) in [
             (&self.recv_left, self.ghosts_left),
             (&self.recv_right, self.ghosts_right),
@@ -182,6 +174,19 @@ impl Halo {
             }
         }
     }
+    /// The send buffers to the neighbours, receiving `left` and `right` words whose counts
+    /// both sides know already (one message each way, no size exchange).
+    fn shift_sized(&mut self, t: &dyn Transport, left: usize, right: usize) {
+        self.recv_left.resize(left, 0.0);
+        self.recv_right.resize(right, 0.0);
+        t.shift_known(
+            &self.send_left,
+            &self.send_right,
+            &mut self.recv_left,
+            &mut self.recv_right,
+        );
+    }
+
     /// Owner velocities `owned` into `ghosts` (indexed by ghost number, i.e. particle index
     /// minus `n_local`), one message each way.
     pub fn forward_ghosts(
@@ -200,14 +205,7 @@ impl Halo {
             self.send_right.extend_from_slice(&owned[i]);
         }
         let (gl, gr) = (self.ghosts_left, self.ghosts_right);
-        self.recv_left.resize(3 * (gl.1 - gl.0), 0.0);
-        self.recv_right.resize(3 * (gr.1 - gr.0), 0.0);
-        t.shift_known(
-            &self.send_left,
-            &self.send_right,
-            &mut self.recv_left,
-            &mut self.recv_right,
-        );
+        self.shift_sized(t, 3 * (gl.1 - gl.0), 3 * (gr.1 - gr.0));
         for (buf, range) in [(&self.recv_left, gl), (&self.recv_right, gr)] {
             for (k, r) in buf.chunks_exact(3).enumerate() {
                 ghosts[range.0 + k - n_local] = [r[0], r[1], r[2]];
@@ -232,14 +230,7 @@ impl Halo {
             }
         }
         let (sl, sr) = (self.sent_left, self.sent_right);
-        self.recv_left.resize(3 * (sl.1 - sl.0), 0.0);
-        self.recv_right.resize(3 * (sr.1 - sr.0), 0.0);
-        t.shift_known(
-            &self.send_left,
-            &self.send_right,
-            &mut self.recv_left,
-            &mut self.recv_right,
-        );
+        self.shift_sized(t, 3 * (sl.1 - sl.0), 3 * (sr.1 - sr.0));
         for (buf, range) in [(&self.recv_left, sl), (&self.recv_right, sr)] {
             for (k, r) in buf.chunks_exact(3).enumerate() {
                 for c in 0..3 {
@@ -270,14 +261,7 @@ impl Halo {
         }
         // From the left comes what the left neighbour holds of our first column.
         let (sl, sr) = (self.sent_left, self.sent_right);
-        self.recv_left.resize(4 * (sl.1 - sl.0), 0.0);
-        self.recv_right.resize(4 * (sr.1 - sr.0), 0.0);
-        t.shift_known(
-            &self.send_left,
-            &self.send_right,
-            &mut self.recv_left,
-            &mut self.recv_right,
-        );
+        self.shift_sized(t, 4 * (sl.1 - sl.0), 4 * (sr.1 - sr.0));
         for (buf, range) in [(&self.recv_left, sl), (&self.recv_right, sr)] {
             for (k, r) in buf.chunks_exact(4).enumerate() {
                 if r[0] != 0.0 {

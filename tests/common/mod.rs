@@ -124,3 +124,20 @@ pub fn expect_input_error(ranks: usize, args: &[&str], must_contain: &[&str]) {
     }
     assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
 }
+
+/// Writes `text` as a scene in `dir`, runs it quietly on `n` ranks into `<name>.h5` there,
+/// and returns the output path.
+pub fn run_scene(n: usize, dir: &Path, name: &str, text: &str) -> PathBuf {
+    let scene = write(dir, &format!("{name}.toml"), text);
+    let out = dir.join(format!("{name}.h5"));
+    run_ok(
+        n,
+        &[
+            scene.to_str().unwrap(),
+            "--quiet",
+            "--output",
+            out.to_str().unwrap(),
+        ],
+    );
+    out
+}
