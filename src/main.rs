@@ -33,7 +33,7 @@ struct Cli {
     #[arg(long)]
     restart: Option<String>,
     /// Stop once every headline number has this relative standard error (e.g. 0.01).
-    #[arg(long, value_name = "REL")]
+    #[arg(long, value_name = "REL", allow_hyphen_values = true)]
     target_error: Option<String>,
     /// Print nothing but errors.
     #[arg(long)]
