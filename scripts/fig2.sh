@@ -8,6 +8,7 @@
 #   scripts/fig2.sh                  # full sweep, 2 ranks (about 20 min on 2 cores)
 #   scripts/fig2.sh --quick          # 400 steps per run: checks the pipeline
 #   FLUIDS="2 6" SPEEDS="0.1 0.4" OUT=results/f2 scripts/fig2.sh   (NO_PLOTS=1: skip the PNG)
+#   REUSE=1 scripts/fig2.sh         # keep finished runs (e.g. after sweeping fluids apart)
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 quick=0
@@ -70,11 +71,13 @@ for n in $fluids; do
             echo "stokes_einstein_radius_err = $rsee"
         } > "$scene"
         log="$out/runs/$tag.log"
-        mpirun -n "$ranks" target/release/dpd-par "$scene" --output "$out/runs/$tag.h5" > "$log" 2> "$out/runs/$tag.err" || {
-            echo "fig2.sh: $scene failed:" >&2
-            cat "$out/runs/$tag.err" >&2
-            exit 1
-        }
+        if [ "${REUSE:-0}" != 1 ] || ! grep -q '^results' "$log" 2> /dev/null; then
+            mpirun -n "$ranks" target/release/dpd-par "$scene" --output "$out/runs/$tag.h5" > "$log" 2> "$out/runs/$tag.err" || {
+                echo "fig2.sh: $scene failed:" >&2
+                cat "$out/runs/$tag.err" >&2
+                exit 1
+            }
+        fi
         v() { awk -v k="$1" '$1 == k && $3 == "+-" { print $2, $4; exit }' "$log"; }
         read -r re ree < <(v reynolds)
         read -r cs cse < <(v cs)
