@@ -48,7 +48,8 @@ csv="$out/fig2.csv"
 echo "fluid,re,re_err,cs,cs_err,u_inf,u_inf_err,stokes_radius,stokes_radius_err,r_se,body_force,wall_s,reference" > "$csv"
 for n in $fluids; do
     read -r mu mue rse rsee src < <(reference "$n")
-    if [ "$n" -le 5 ]; then dt=0.005 eq=4000 steps=28000; else dt=0.01 eq=10000 steps=50000; fi
+    # Equilibration: several relaxation times U/f of the fluid momentum (N/(6 pi mu R_SE)).
+    if [ "$n" -le 5 ]; then dt=0.005 eq=20000 steps=44000; else dt=0.01 eq=10000 steps=50000; fi
     if [ "$quick" = 1 ]; then eq=100 steps=400; fi
     for u in $speeds; do
         # Stokes drag at U_inf sets the force; start the fluid at the Hasimoto U (Eq. 10).

@@ -313,6 +313,7 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
             scene.kt,
             scene.run.seed,
             scene.bodies.len(),
+            th.frozen_own_mass,
         );
     }
 

@@ -141,6 +141,8 @@ pub struct LoweState {
     /// Momentum given to each frozen body in the last step.
     pub impulse: Vec<[f64; 3]>,
     pub exchanges: u64,
+    /// A frozen partner exchanges with its species mass (else as an infinite mass).
+    pub frozen_own_mass: bool,
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -188,7 +190,14 @@ impl Engine {
 
     /// Switches on the Lowe-Andersen step with exchange probability `prob` = Gamma dt.
     /// The caller has checked [`lowe_andersen_layout`].
-    pub fn enable_lowe_andersen(&mut self, prob: f64, kt: f64, seed: u64, n_bodies: usize) {
+    pub fn enable_lowe_andersen(
+        &mut self,
+        prob: f64,
+        kt: f64,
+        seed: u64,
+        n_bodies: usize,
+        frozen_own_mass: bool,
+    ) {
         let grid = LaGrid::new(&self.bx, self.rc).expect("checked by the scene reader");
         let (c0, c1) = la_columns(&self.dec, &grid, self.dec.rank);
         self.la = Some(LoweState {
@@ -205,6 +214,7 @@ impl Engine {
             work: LaWork::default(),
             impulse: vec![[0.0; 3]; n_bodies],
             exchanges: 0,
+            frozen_own_mass,
         });
         if self.built {
             self.mark_la_frames();
@@ -332,6 +342,7 @@ impl Engine {
             }
         }
         let species = &self.species;
+        let frozen_own_mass = la.frozen_own_mass;
         la.work.fill(
             la.c0,
             la.c1 - la.c0 + 1,
@@ -341,12 +352,13 @@ impl Engine {
             |s| {
                 let s = s as usize;
                 let sp = p.species[s];
-                let im = if species.frozen[sp as usize] {
-                    0.0
-                } else {
-                    species.inv_mass[sp as usize]
+                let own = species.inv_mass[sp as usize];
+                let (im, im_mu) = match (species.frozen[sp as usize], frozen_own_mass) {
+                    (false, _) => (own, own),
+                    (true, false) => (0.0, 0.0),
+                    (true, true) => (0.0, own),
                 };
-                (p.x[s], sp, im, p.body[s])
+                (p.x[s], sp, im, im_mu, p.body[s])
             },
         );
         la.work.find_pairs(&self.bx, self.rc);

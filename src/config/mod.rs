@@ -42,6 +42,10 @@ pub struct Thermostat {
     pub noise: Noise,
     /// Lowe-Andersen collision rate Gamma (per pair and unit time).
     pub rate: f64,
+    /// Lowe-Andersen with a frozen partner: `thermostat.frozen_mass = "species"` (default)
+    /// relaxes the free particle's relative velocity as a free partner of the frozen
+    /// species' mass would (thermally exact partial exchange); "infinite" resamples it fully.
+    pub frozen_own_mass: bool,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -296,7 +300,7 @@ fn read_scene(r: &mut Reader) -> Result<Scene, InputError> {
     let foreign: &[&str] = if lowe {
         &["thermostat.gamma", "thermostat.k", "thermostat.noise"]
     } else {
-        &["thermostat.rate"]
+        &["thermostat.rate", "thermostat.frozen_mass"]
     };
     for key in foreign {
         if r.has(key) {
@@ -334,6 +338,12 @@ fn read_scene(r: &mut Reader) -> Result<Scene, InputError> {
         } else {
             0.0
         },
+        frozen_own_mass: lowe
+            && r.choice(
+                "thermostat.frozen_mass",
+                "species",
+                &["species", "infinite"],
+            )? == "species",
         kind,
     };
 

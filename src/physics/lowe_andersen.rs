@@ -115,6 +115,10 @@ pub struct LaWork {
     pub species: Vec<u16>,
     /// 1/m, 0 for frozen particles (they act as infinite masses).
     pub inv_m: Vec<f64>,
+    /// 1/m of a frozen particle as an exchange partner: 0 (an infinite mass), or its species
+    /// mass (it then pulls on its neighbours like a free particle of that mass); the same as
+    /// `inv_m` for free particles.
+    pub inv_m_mu: Vec<f64>,
     /// Body of a frozen entry (for the drag), `u16::MAX` otherwise.
     pub body: Vec<u16>,
     /// Where the entry came from (particle index in the engine's arrays).
@@ -152,7 +156,8 @@ pub struct LaCopy {
 
 impl LaWork {
     /// Sorts the offered copies by (cell, id) and gathers their state. `get(src)` returns
-    /// (x, species, 1/m or 0, body); velocities come later ([`LaWork::load_v`]).
+    /// (x, species, 1/m or 0, 1/m of the reduced mass, body); velocities come later
+    /// ([`LaWork::load_v`]).
     pub fn fill(
         &mut self,
         c0: usize,
@@ -160,7 +165,7 @@ impl LaWork {
         ny: usize,
         nz: usize,
         copies: &[LaCopy],
-        get: impl Fn(u32) -> ([f64; 3], u16, f64, u16),
+        get: impl Fn(u32) -> ([f64; 3], u16, f64, f64, u16),
     ) {
         self.c0 = c0;
         self.ncols = ncols;
@@ -207,6 +212,7 @@ impl LaWork {
         self.id.clear();
         self.species.clear();
         self.inv_m.clear();
+        self.inv_m_mu.clear();
         self.body.clear();
         self.src.clear();
         self.col.clear();
@@ -214,11 +220,12 @@ impl LaWork {
         self.col_shift.resize(ncols, 0.0);
         for &k in &self.order {
             let c = &copies[k as usize];
-            let (x, species, im, body) = get(c.src);
+            let (x, species, im, im_mu, body) = get(c.src);
             self.x.push(x);
             self.id.push(c.id);
             self.species.push(species);
             self.inv_m.push(im);
+            self.inv_m_mu.push(im_mu);
             self.body.push(body);
             self.src.push(c.src);
             self.col.push(c.col as u16);
@@ -442,9 +449,25 @@ impl LoweAndersen {
         let e = [sep[0] * inv_r, sep[1] * inv_r, sep[2] * inv_r];
         let (vl, vh) = (w.v[lo], w.v[hi]);
         let u = (vl[0] - vh[0]) * e[0] + (vl[1] - vh[1]) * e[1] + (vl[2] - vh[2]) * e[2];
-        let inv_mu = im_lo + im_hi;
-        // dp = mu (u' - u), u' = sqrt(kBT / mu) g.
-        let dp = ((self.kt * inv_mu).sqrt() * g - u) / inv_mu;
+        let dp = if im_lo != 0.0 && im_hi != 0.0 {
+            // Free pair: dp = mu (u' - u), u' = sqrt(kBT / mu) g.
+            let inv_mu = im_lo + im_hi;
+            ((self.kt * inv_mu).sqrt() * g - u) / inv_mu
+        } else {
+            // Frozen partner: the free particle's u relaxes by alpha = mu / m_free as in a
+            // free pair of these masses (alpha = 1 for an infinite mass), with the noise that
+            // keeps its Maxwell distribution: u' = (1 - alpha) u + sqrt(1 - (1 - alpha)^2)
+            // sqrt(kBT / m_free) g.
+            let (im_free, im_frozen) = if im_lo != 0.0 {
+                (im_lo, w.inv_m_mu[hi])
+            } else {
+                (im_hi, w.inv_m_mu[lo])
+            };
+            let keep = 1.0 - im_free / (im_free + im_frozen);
+            let u_new = keep * u + ((1.0 - keep * keep) * self.kt * im_free).sqrt() * g;
+            // Oriented lo -> hi like a free pair: v_lo - v_hi changes by u_new - u.
+            (u_new - u) / im_free
+        };
         for k in 0..3 {
             let q = dp * e[k];
             w.v[lo][k] += q * im_lo;
@@ -522,7 +545,7 @@ mod tests {
         }
         let mut w = LaWork::default();
         w.fill(0, 5, 4, 4, &copies, |s| {
-            (x[s as usize % n], 0, 1.0, u16::MAX)
+            (x[s as usize % n], 0, 1.0, 1.0, u16::MAX)
         });
         w.find_pairs(&bx, 1.0);
         // Every pair within rc is found exactly once, with the minimum image's bits.
@@ -569,5 +592,63 @@ mod tests {
         let before: f64 = v.iter().map(|q| q[0] + q[1] + q[2]).sum();
         let after: f64 = vel.iter().map(|q| q[0] + q[1] + q[2]).sum();
         assert!((before - after).abs() < 1e-12, "{before} vs {after}");
+    }
+
+    /// A free particle next to a frozen one, exchanged every step: its velocity component
+    /// along the pair keeps the Maxwell variance kBT/m in both frozen-partner modes, and
+    /// relaxes by alpha = 1 (infinite mass) or 1/2 (equal species mass) per exchange.
+    #[test]
+    fn frozen_partner_exchange_keeps_the_maxwell_distribution() {
+        let bx = SimBox::new([4.0, 4.0, 4.0]);
+        for (frozen_inv_m, alpha) in [(0.0, 1.0), (1.0, 0.5)] {
+            let mut w = LaWork::default();
+            let pos = [[0.5, 0.5, 0.5], [1.1, 0.5, 0.5]];
+            let copies: Vec<LaCopy> = (0..2)
+                .map(|i| LaCopy {
+                    src: i,
+                    id: i,
+                    x_shift: 0.0,
+                    col: 0,
+                    cell_y: 0,
+                    cell_z: 0,
+                })
+                .collect();
+            w.fill(0, 4, 4, 4, &copies, |s| {
+                let frozen = s == 1;
+                let im = if frozen { 0.0 } else { 1.0 };
+                let im_mu = if frozen { frozen_inv_m } else { 1.0 };
+                (
+                    pos[s as usize],
+                    0,
+                    im,
+                    im_mu,
+                    if frozen { 0 } else { u16::MAX },
+                )
+            });
+            w.find_pairs(&bx, 1.0);
+            assert_eq!(w.pairs.len(), 1);
+            let la = LoweAndersen::new(1.0, 1.0, 11);
+            let mut v = [2.0, 0.3, 0.0];
+            let (mut s1, mut s2, mut lag) = (0.0, 0.0, 0.0);
+            let n = 200_000;
+            let mut impulse = [[0.0; 3]];
+            for step in 0..n {
+                w.load_v(|s| if s == 0 { v } else { [0.0; 3] });
+                la.draw(&mut w, step);
+                let before = v[0];
+                la.sweep(&mut w, 0, &mut impulse);
+                v = w.v[0];
+                s1 += v[0];
+                s2 += v[0] * v[0];
+                lag += v[0] * before;
+            }
+            let (mean, var) = (s1 / n as f64, s2 / n as f64 - (s1 / n as f64).powi(2));
+            assert!(mean.abs() < 0.01, "mean {mean}");
+            assert!((var - 1.0).abs() < 0.02, "variance {var} (alpha {alpha})");
+            // One-step correlation 1 - alpha; the perpendicular components never change.
+            let corr = lag / n as f64 / var;
+            assert!((corr - (1.0 - alpha)).abs() < 0.01, "correlation {corr}");
+            assert_eq!(&v[1..], &[0.3, 0.0]);
+        }
     }
 }
