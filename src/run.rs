@@ -579,11 +579,16 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
         print_history(&history);
         let n_part = (n_fluid + scene.particles.len()) as f64;
         println!(
-            "performance: {} steps in {loop_seconds:.2} s on {} rank(s): {:.3e} particle-steps/s, {} neighbour-list builds",
+            "performance: {} steps in {loop_seconds:.2} s on {} rank(s): {:.3e} particle-steps/s, {} {}",
             steps_done,
             t.size(),
             steps_done as f64 * n_part / loop_seconds.max(1e-9),
-            engine.rebuilds
+            engine.rebuilds,
+            if engine.lowe_andersen().is_some() {
+                "migrations (Lowe-Andersen scenes need no neighbour list)"
+            } else {
+                "neighbour-list builds"
+            }
         );
     }
     Ok(Summary {
