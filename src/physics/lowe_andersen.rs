@@ -13,8 +13,13 @@
 //! - inside a block, the 14 cell pairs run in a fixed order, and inside a cell pair the
 //!   particles run in global id order.
 //!
-//! This module is pure physics: it sweeps a [`LaWork`] set that the engine filled with the
-//! copies (owned and ghost) of the cell columns a rank is responsible for.
+//! A frozen partner (Sec. III B's fixed particle) relaxes the free particle's u by
+//! alpha = mu / m_free per exchange, with the noise that keeps the Maxwell distribution:
+//! alpha = 1/2 for the species mass (the default), 1 for an infinite mass.
+//!
+//! This module is pure physics: it finds the pairs (also for the conservative forces) and
+//! sweeps them in a [`LaWork`] set that the engine filled with the copies (owned and ghost)
+//! of the cell columns a rank is responsible for.
 
 use super::pair::PairForce;
 use super::pair_loop::{fixed_pair_force, Overflow};
