@@ -15,7 +15,8 @@
 //!
 //! A frozen partner (Sec. III B's fixed particle) relaxes the free particle's u by
 //! alpha = mu / m_free per exchange, with the noise that keeps the Maxwell distribution:
-//! alpha = 1/2 for the species mass (the default), 1 for an infinite mass.
+//! alpha = m_frozen / (m_free + m_frozen) with the species mass (the default; 1/2 for equal
+//! masses), 1 for an infinite mass.
 //!
 //! This module is pure physics: it finds the pairs (also for the conservative forces) and
 //! sweeps them in a [`LaWork`] set that the engine filled with the copies (owned and ghost)
