@@ -126,24 +126,13 @@ impl Particles {
     /// exclusive prefix sum (start of each key), length `n_keys + 1`.
     pub fn sort_by_key(&mut self, n_keys: usize, s: &mut SortScratch) {
         let n = self.n_local;
-        s.count.clear();
-        s.count.resize(n_keys + 1, 0);
-        for &c in &s.cell_of[..n] {
-            s.count[c as usize + 1] += 1;
-        }
-        for k in 0..n_keys {
-            s.count[k + 1] += s.count[k];
-        }
-        // Stable scatter: order[slot] = source index.
-        s.cursor.clear();
-        s.cursor.extend_from_slice(&s.count[..n_keys]);
-        s.order.clear();
-        s.order.resize(n, 0);
-        for (src, &c) in s.cell_of[..n].iter().enumerate() {
-            let slot = &mut s.cursor[c as usize];
-            s.order[*slot as usize] = src as u32;
-            *slot += 1;
-        }
+        counting_order(
+            &s.cell_of[..n],
+            n_keys,
+            &mut s.count,
+            &mut s.cursor,
+            &mut s.order,
+        );
         let order = &s.order;
         permute(&mut self.id, order, &mut s.id);
         permute(&mut self.species, order, &mut s.species);
@@ -162,6 +151,35 @@ impl Particles {
             }
             std::mem::swap(&mut self.extra, &mut s.extra);
         }
+    }
+}
+
+/// Stable counting sort of `keys` (each below `n_keys`): `start[k]` is the first slot of key
+/// k (`n_keys + 1` entries, the last the total) and `order[slot]` the index sorted there.
+/// `cursor` is scratch; nothing allocates once the vectors have grown.
+pub fn counting_order(
+    keys: &[u32],
+    n_keys: usize,
+    start: &mut Vec<u32>,
+    cursor: &mut Vec<u32>,
+    order: &mut Vec<u32>,
+) {
+    start.clear();
+    start.resize(n_keys + 1, 0);
+    for &c in keys {
+        start[c as usize + 1] += 1;
+    }
+    for k in 0..n_keys {
+        start[k + 1] += start[k];
+    }
+    cursor.clear();
+    cursor.extend_from_slice(&start[..n_keys]);
+    order.clear();
+    order.resize(keys.len(), 0);
+    for (src, &c) in keys.iter().enumerate() {
+        let slot = &mut cursor[c as usize];
+        order[*slot as usize] = src as u32;
+        *slot += 1;
     }
 }
 

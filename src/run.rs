@@ -31,7 +31,7 @@ pub struct Options {
     pub check: bool,
     pub restart: Option<String>,
     pub quiet: bool,
-    /// `--target-error REL`, validated in [`load_scene`].
+    /// `--target-error REL`, validated at the start of [`run`].
     pub target_error: Option<String>,
 }
 
@@ -125,7 +125,6 @@ pub fn load_scene(t: &dyn Transport, o: &Options) -> Result<(String, Scene), Fai
         sets.push(format!("run.steps={n}"));
     }
     let (text, scene) = config::load(&o.scene, &sets)?;
-    target_error(o)?;
     let max = Decomposition::max_ranks(scene.box_length[0], scene.rc);
     if t.size() > max {
         return Err(Failure::Input(format!(
@@ -141,6 +140,7 @@ pub fn load_scene(t: &dyn Transport, o: &Options) -> Result<(String, Scene), Fai
 
 pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result<Summary, Failure> {
     let (input_text, scene) = load_scene(t, o)?;
+    let target = target_error(o)?;
     let resolved = scene.to_toml();
     if o.check {
         say(
@@ -159,9 +159,13 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
 
     // ---- set-up ----------------------------------------------------------------------
     let bx = SimBox::new(scene.box_length);
-    let lowe = scene.thermostat.kind == "lowe-andersen";
-    let la_grid = if lowe {
-        LaGrid::new(&bx, scene.rc).ok()
+    let la_grid = if scene.thermostat.kind == "lowe-andersen" {
+        Some(LaGrid::new(&bx, scene.rc).map_err(|(k, l)| {
+            Failure::Input(format!(
+                "{}: key 'box.length' = {:?}: Lowe-Andersen needs side {k} ({l}) to hold 4 cells of rc = {}",
+                o.scene, scene.box_length, scene.rc
+            ))
+        })?)
     } else {
         None
     };
@@ -307,8 +311,9 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
         skin,
     );
     engine.step = start_step;
-    if lowe {
+    if let Some(grid) = la_grid {
         engine.enable_lowe_andersen(
+            grid,
             th.rate * scene.run.dt,
             scene.kt,
             scene.run.seed,
@@ -367,7 +372,6 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
     let mut rows = Vec::new();
     let mut gathered = Vec::new();
     let mut status = [0i64; 4];
-    let target = target_error(o)?;
     let mut target_met = false;
     let mut last_target_check = 0;
     // An output error on rank 0 is agreed on at the next status reduction, so no rank waits.

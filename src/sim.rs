@@ -124,11 +124,11 @@ pub struct Engine {
 
 /// What the Lowe-Andersen step keeps between steps (see step 6).
 pub struct LoweState {
-    pub thermostat: LoweAndersen,
+    thermostat: LoweAndersen,
     pub grid: LaGrid,
     /// Frame columns `c0..=c1` this rank sweeps (corners `c0..c1`).
-    pub c0: usize,
-    pub c1: usize,
+    c0: usize,
+    c1: usize,
     /// Per copy (owned and ghost), fixed at each rebuild: global column then, and the frame
     /// column then (global column plus the periodic shift the halo applied).
     col_built: Vec<u32>,
@@ -140,9 +140,8 @@ pub struct LoweState {
     work: LaWork,
     /// Momentum given to each frozen body in the last step.
     pub impulse: Vec<[f64; 3]>,
-    pub exchanges: u64,
     /// A frozen partner exchanges with its species mass (else as an infinite mass).
-    pub frozen_own_mass: bool,
+    frozen_own_mass: bool,
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -188,17 +187,17 @@ impl Engine {
         }
     }
 
-    /// Switches on the Lowe-Andersen step with exchange probability `prob` = Gamma dt.
-    /// The caller has checked [`lowe_andersen_layout`].
+    /// Switches on the Lowe-Andersen step on `grid` with exchange probability `prob` =
+    /// Gamma dt. The caller has checked [`lowe_andersen_layout`].
     pub fn enable_lowe_andersen(
         &mut self,
+        grid: LaGrid,
         prob: f64,
         kt: f64,
         seed: u64,
         n_bodies: usize,
         frozen_own_mass: bool,
     ) {
-        let grid = LaGrid::new(&self.bx, self.rc).expect("checked by the scene reader");
         let (c0, c1) = la_columns(&self.dec, &grid, self.dec.rank);
         self.la = Some(LoweState {
             thermostat: LoweAndersen::new(prob, kt, seed),
@@ -213,7 +212,6 @@ impl Engine {
             copies: Vec::new(),
             work: LaWork::default(),
             impulse: vec![[0.0; 3]; n_bodies],
-            exchanges: 0,
             frozen_own_mass,
         });
         if self.built {
@@ -395,7 +393,6 @@ impl Engine {
         la.ghost_v.clear();
         la.ghost_v.resize(total - n, [0.0; 3]);
         la.impulse.iter_mut().for_each(|q| *q = [0.0; 3]);
-        la.exchanges = 0;
         for px in 0..2 {
             self.halo.forward_ghosts(t, &p.v, &mut la.ghost_v, n);
             let (v, gv) = (&p.v, &la.ghost_v);
@@ -407,7 +404,7 @@ impl Engine {
                     gv[s - n]
                 }
             });
-            la.exchanges += la.thermostat.sweep(&mut la.work, px, &mut la.impulse);
+            la.thermostat.sweep(&mut la.work, px, &mut la.impulse);
             la.changed.clear();
             la.changed.resize(total - n, false);
             for k in 0..la.work.src.len() {

@@ -6,7 +6,7 @@ use mpi::collective::SystemOperation;
 use mpi::datatype::PartitionMut;
 use mpi::point_to_point::send_receive_into_with_tags;
 use mpi::request::WaitGuard;
-use mpi::topology::SimpleCommunicator;
+use mpi::topology::{Process, SimpleCommunicator};
 use mpi::traits::*;
 use mpi::Count;
 
@@ -38,6 +38,15 @@ impl MpiTransport {
     pub fn abort(&self, code: i32) -> ! {
         self.world.abort(code)
     }
+
+    /// The x-neighbours (left, right); a single rank is its own neighbour.
+    fn neighbours(&self) -> (Process<'_>, Process<'_>) {
+        let at = |r: usize| self.world.process_at_rank(r as i32);
+        (
+            at((self.rank + self.size - 1) % self.size),
+            at((self.rank + 1) % self.size),
+        )
+    }
 }
 
 impl Transport for MpiTransport {
@@ -56,12 +65,7 @@ impl Transport for MpiTransport {
         from_left: &mut Vec<f64>,
         from_right: &mut Vec<f64>,
     ) {
-        let left = self
-            .world
-            .process_at_rank(((self.rank + self.size - 1) % self.size) as i32);
-        let right = self
-            .world
-            .process_at_rank(((self.rank + 1) % self.size) as i32);
+        let (left, right) = self.neighbours();
         // Sizes first, so the receive buffers can be sized (capacity is kept between steps).
         let mut n_from_right: u64 = 0;
         let mut n_from_left: u64 = 0;
@@ -95,12 +99,7 @@ impl Transport for MpiTransport {
         from_left: &mut [f64],
         from_right: &mut [f64],
     ) {
-        let left = self
-            .world
-            .process_at_rank(((self.rank + self.size - 1) % self.size) as i32);
-        let right = self
-            .world
-            .process_at_rank(((self.rank + 1) % self.size) as i32);
+        let (left, right) = self.neighbours();
         mpi::request::scope(|scope| {
             let _r1 = WaitGuard::from(right.immediate_receive_into_with_tag(
                 scope,

@@ -25,6 +25,7 @@
 use super::pair::PairForce;
 use super::pair_loop::{fixed_pair_force, Overflow};
 use crate::domain::SimBox;
+use crate::particles::counting_order;
 use crate::rng::{u32_to_unit_closed_open, u32_to_unit_open_closed, PairRng, Purpose};
 
 /// The global Lowe-Andersen cell grid.
@@ -119,7 +120,7 @@ pub struct LaWork {
     pub v: Vec<[f64; 3]>,
     pub id: Vec<u32>,
     pub species: Vec<u16>,
-    /// 1/m, 0 for frozen particles (they act as infinite masses).
+    /// 1/m, 0 for frozen particles (exchanges never move them).
     pub inv_m: Vec<f64>,
     /// 1/m of a frozen particle as an exchange partner: 0 (an infinite mass), or its species
     /// mass (it then pulls on its neighbours like a free particle of that mass); the same as
@@ -186,23 +187,13 @@ impl LaWork {
                 .iter()
                 .map(|c| ((c.col * ny + c.cell_y) * nz + c.cell_z) as u32),
         );
-        self.cursor.clear();
-        self.cursor.resize(ncell + 1, 0);
-        for &c in &self.cell_of {
-            self.cursor[c as usize + 1] += 1;
-        }
-        for c in 0..ncell {
-            self.cursor[c + 1] += self.cursor[c];
-        }
-        self.start.clear();
-        self.start.extend_from_slice(&self.cursor);
-        self.order.clear();
-        self.order.resize(copies.len(), 0);
-        for (k, &c) in self.cell_of.iter().enumerate() {
-            let slot = &mut self.cursor[c as usize];
-            self.order[*slot as usize] = k as u32;
-            *slot += 1;
-        }
+        counting_order(
+            &self.cell_of,
+            ncell,
+            &mut self.start,
+            &mut self.cursor,
+            &mut self.order,
+        );
         // Id order inside each cell (cells hold a handful: insertion sort).
         for c in 0..ncell {
             let (a, b) = (self.start[c] as usize, self.start[c + 1] as usize);
