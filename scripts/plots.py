@@ -213,8 +213,10 @@ def plot_fig2(path, args):
     fluids = sorted({int(r["fluid"]) for r in rows})
     for k, fluid in enumerate(fluids):
         sel = [r for r in rows if int(r["fluid"]) == fluid]
-        ax.errorbar(column(sel, "re"), column(sel, "cs"), xerr=column(sel, "re_err"),
-                    yerr=column(sel, "cs_err"), fmt="osD^v<>p*"[k % 9], ms=5, capsize=2,
+        # fig2.sh's cs_fig2 drops the Hasimoto correction above Re = 0.1, as the paper does.
+        cs = "cs_fig2" if "cs_fig2" in sel[0] else "cs"
+        ax.errorbar(column(sel, "re"), column(sel, cs), xerr=column(sel, "re_err"),
+                    yerr=column(sel, f"{cs}_err"), fmt="osD^v<>p*"[k % 9], ms=5, capsize=2,
                     ls="none", label=f"fluid {fluid}")
     re = column(rows, "re")
     re = re[np.isfinite(re) & (re > 0)]

@@ -35,7 +35,8 @@ key() { sed -nE "s/^$2 = ([-0-9.e]+).*/\1/p" "$1" | head -1; }
 run() { # scene tag [extra args] -> OUT/runs/tag.log (REUSE=1 keeps a finished one)
     local scene="$1" tag="$2"
     shift 2
-    if [ "${REUSE:-0}" = 1 ] && grep -q '^results' "$out/runs/$tag.log" 2> /dev/null; then
+    local log="$out/runs/$tag.log"
+    if [ "${REUSE:-0}" = 1 ] && grep -q '^results' "$log" 2> /dev/null && ! grep -q '^interrupted' "$log"; then
         return
     fi
     mpirun -n "$ranks" target/release/dpd-par "$scene" --output "$out/runs/$tag.h5" "${short[@]}" "$@" \

@@ -6,7 +6,7 @@ use crate::comm::Transport;
 use crate::config::{self, Scene};
 use crate::domain::{Decomposition, SimBox};
 use crate::error::Failure;
-use crate::observe::stokes::StokesReference;
+use crate::observe::stokes::{MomentumRelaxation, StokesReference};
 use crate::observe::{ObserveSpec, Observer};
 use crate::output::{RunOutput, Snapshot};
 use crate::particles::{Particles, NO_BODY};
@@ -634,7 +634,26 @@ fn observe_spec(scene: &Scene, n_free: usize) -> ObserveSpec {
             length: scene.box_length[0],
             force: r.balance.then(|| total_body_force_x(scene)),
         }),
+        relaxation: relaxation(scene),
     }
+}
+
+/// The streaming velocity's momentum relaxation: frozen bodies in a uniformly driven fluid.
+fn relaxation(scene: &Scene) -> Option<MomentumRelaxation> {
+    let force = total_body_force_x(scene);
+    let ob = &scene.observe;
+    let driven = force != 0.0 && scene.reverse_poiseuille_g.is_none();
+    (ob.streaming_velocity && driven && !scene.bodies.is_empty()).then(|| MomentumRelaxation {
+        force,
+        mass: scene.species[0].mass * scene.n_fluid() as f64
+            + scene
+                .particles
+                .iter()
+                .filter(|p| !scene.species[p.species].frozen)
+                .map(|p| scene.species[p.species].mass)
+                .sum::<f64>(),
+        kt: scene.kt,
+    })
 }
 
 /// The per-step agreement: fault (max of an encoded key) and signal.
@@ -1094,6 +1113,17 @@ fn print_results(
             "  balance: drag_x - N_free f_x = {:.5} +- {:.5} (N_free f_x = {f_body:.5}, {n_free} free particles)",
             d.mean - f_body,
             d.stderr
+        );
+    }
+    if let Some(m) = &ob.spec.relaxation {
+        let (blocked, u) = (ob.streaming[0].estimate(), ob.streaming_velocity());
+        let (tau, t) = (m.tau(u.mean), ob.sampled_time());
+        println!(
+            "  streaming velocity: momentum relaxes over M U/F = {tau:.3} t, sampled {t:.1} t ({:.1} of them); stderr {} (relaxation model {:.5}, blocking {:.5})",
+            t / tau,
+            if u.stderr > blocked.stderr { "from the relaxation model" } else { "from blocking" },
+            m.stderr(u.mean, t),
+            blocked.stderr
         );
     }
     if let Some(res) = ob.poiseuille_residual() {

@@ -124,3 +124,63 @@ fn target_error_stops_the_run_and_says_so() {
     let (t, err) = result(&out, "temperature");
     assert!(err / t <= 0.004, "{t} +- {err}");
 }
+
+#[test]
+fn streaming_velocity_error_covers_the_momentum_relaxation() {
+    // Fluid 6 past one fixed particle, sampled for 18 time units: the fluid's momentum relaxes
+    // over tau = M U/F (about 200 here), far beyond what blocking 180 samples can see.
+    let dir = scratch("relaxation");
+    let scene = r#"
+[box]
+length = [6, 6, 6]
+[fluid]
+density = 3.0
+a = 25.0
+body_force = [0.002, 0, 0]
+initial_velocity = [0.3, 0, 0]
+[[species]]
+name = "solid"
+a = 25.0
+frozen = true
+[[particles]]
+species = "solid"
+position = [3, 3, 3]
+[thermostat]
+kind = "dpd"
+gamma = 4.5
+k = 1.0
+[run]
+dt = 0.01
+steps = 2000
+equilibrate = 200
+seed = 8
+[observe]
+every = 10
+drag = true
+streaming_velocity = true
+"#;
+    let path = write(&dir, "s.toml", scene);
+    let out = dir.join("s.h5");
+    let text = run_ok(
+        1,
+        &[path.to_str().unwrap(), "--output", out.to_str().unwrap()],
+    );
+    assert!(text.contains("stderr from the relaxation model"), "{text}");
+    // stderr^2 = 2 (kT/M)(tau/T)[1 - (tau/T)(1 - exp(-T/tau))], M = 648, F = 648 f.
+    let (u, se) = result(&out, "streaming_velocity");
+    let t: f64 = text
+        .split("sampled ")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .unwrap()
+        .parse()
+        .unwrap();
+    let (m, f) = (648.0, 648.0 * 0.002);
+    let x = m * u / f / t;
+    let want = (2.0 / m * x * (1.0 - x * (1.0 - (-1.0 / x).exp()))).sqrt();
+    assert!(
+        (se / want - 1.0).abs() < 1e-3,
+        "{se} against {want} (U = {u}, T = {t})"
+    );
+    assert!(se > 0.01 && se < 0.05, "{se}");
+}

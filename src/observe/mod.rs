@@ -33,6 +33,8 @@ pub struct ObserveSpec {
     pub rdf: Option<(f64, usize, u64)>,
     /// Fixed-particle normalisation (drag and streaming velocity are on with it).
     pub stokes: Option<stokes::StokesReference>,
+    /// Error floor of the streaming velocity when bodies drag a driven fluid.
+    pub relaxation: Option<stokes::MomentumRelaxation>,
 }
 
 /// Offsets into the reduction buffer.
@@ -300,13 +302,27 @@ impl Observer {
             out.push(("drag_z", self.drag[2].estimate()));
         }
         if self.spec.streaming {
-            out.push(("streaming_velocity", self.streaming[0].estimate()));
-        }
-        if let Some(r) = &self.spec.stokes {
-            let (f, u) = (self.drag[0].estimate(), self.streaming[0].estimate());
-            out.extend(stokes::single_particle(&f, &u, r));
+            let u = self.streaming_velocity();
+            out.push(("streaming_velocity", u));
+            if let Some(r) = &self.spec.stokes {
+                out.extend(stokes::single_particle(&self.drag[0].estimate(), &u, r));
+            }
         }
         out
+    }
+
+    /// Time over which the samples were taken.
+    pub fn sampled_time(&self) -> f64 {
+        self.samples as f64 * self.spec.every as f64 * self.spec.dt
+    }
+
+    /// U along x (Eq. 11), its error no smaller than the momentum relaxation allows.
+    pub fn streaming_velocity(&self) -> Estimate {
+        let u = self.streaming[0].estimate();
+        match &self.spec.relaxation {
+            Some(m) => m.floor(u, self.sampled_time()),
+            None => u,
+        }
     }
 
     /// Time-averaged profile: (bin centres, density, vx, vy, vz).

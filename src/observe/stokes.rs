@@ -31,6 +31,68 @@ pub struct StokesReference {
     pub force: Option<f64>,
 }
 
+/// How the free particles' mean velocity U relaxes when fixed bodies are its only momentum
+/// sink, for an error bar that blocking cannot give when the run is short.
+///
+/// The free particles' centre of mass is then a Brownian particle of mass M driven by the
+/// total body force F with mobility U/F. Einstein's relation gives it D_cm = kT U/F; U is an
+/// Ornstein-Uhlenbeck process of variance kT/M and correlation time tau = M U/F. Its mean
+/// over a time T has variance 2 (kT/M)(tau/T) [1 - (tau/T)(1 - exp(-T/tau))], which tends to
+/// 2 kT U/(F T) for T >> tau and to kT/M for T << tau. For fluid 6 in an L = 10 box tau is
+/// about 900 time units, so a few hundred time units give blocks that are all correlated.
+/// Exact for one species and linear response; U/F <= 0 (noise beyond the drift) gives kT/M.
+#[derive(Clone, Copy, Debug)]
+pub struct MomentumRelaxation {
+    /// Total body force on the free particles along the flow.
+    pub force: f64,
+    /// Total free mass M.
+    pub mass: f64,
+    pub kt: f64,
+}
+
+impl MomentumRelaxation {
+    /// tau = M U/F; infinite when U/F <= 0.
+    pub fn tau(&self, u: f64) -> f64 {
+        let mobility = u / self.force;
+        if mobility > 0.0 {
+            self.mass * mobility
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// Standard error of the mean of U over a time `t`.
+    pub fn stderr(&self, u: f64, t: f64) -> f64 {
+        let var = self.kt / self.mass;
+        let x = self.tau(u) / t;
+        if !x.is_finite() || t <= 0.0 {
+            return var.sqrt();
+        }
+        // -expm1(-1/x) = 1 - exp(-T/tau), accurate for T << tau as well.
+        let factor = 2.0 * x * (1.0 - x * -(-1.0 / x).exp_m1());
+        (var * factor.min(1.0)).sqrt()
+    }
+
+    /// The blocking estimate of U with its error raised to the relaxation model's where that
+    /// is larger; n_eff scales with the variance ratio.
+    pub fn floor(&self, u: Estimate, t: f64) -> Estimate {
+        let model = self.stderr(u.mean, t);
+        if model.is_nan() || model <= u.stderr {
+            return u;
+        }
+        let ratio = if u.stderr > 0.0 {
+            (u.stderr / model).powi(2)
+        } else {
+            1.0
+        };
+        Estimate {
+            mean: u.mean,
+            stderr: model,
+            n_eff: u.n_eff * ratio,
+        }
+    }
+}
+
 /// (u_inf, R_S, Cs, Re) from the inputs (F, U, mu, R_SE).
 fn derived(x: [f64; 4], rho: f64, l: f64) -> [f64; 4] {
     let [f, u, mu, r_se] = x;
@@ -93,6 +155,37 @@ pub fn single_particle(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn momentum_relaxation_limits() {
+        // M = 3000, F = 30, U = 0.3: tau = 30; T = 3000 >> tau gives 2 kT U/(F T) to 1 %.
+        let m = MomentumRelaxation {
+            force: 30.0,
+            mass: 3000.0,
+            kt: 1.0,
+        };
+        assert!((m.tau(0.3) - 30.0).abs() < 1e-12);
+        let long = m.stderr(0.3, 3000.0);
+        let einstein = (2.0 * 0.3 / (30.0 * 3000.0_f64)).sqrt();
+        assert!((long / einstein - 1.0).abs() < 0.01, "{long} {einstein}");
+        // T << tau: the whole run is one sample of U, variance kT/M.
+        let short = m.stderr(0.3, 1e-3);
+        assert!(
+            (short / (1.0 / 3000.0_f64).sqrt() - 1.0).abs() < 1e-3,
+            "{short}"
+        );
+        // U against F: no mobility, the stationary spread.
+        assert_eq!(m.stderr(-0.1, 100.0), (1.0 / 3000.0_f64).sqrt());
+        // A blocking error below the model is raised to it, one above it is kept.
+        let e = |se: f64| Estimate {
+            mean: 0.3,
+            stderr: se,
+            n_eff: 100.0,
+        };
+        let raised = m.floor(e(1e-4), 300.0);
+        assert!(raised.stderr > 1e-3 && raised.n_eff < 1.0, "{raised:?}");
+        assert_eq!(m.floor(e(0.1), 300.0), e(0.1));
+    }
 
     #[test]
     fn a_stokes_sphere_gives_cs_six() {

@@ -39,7 +39,15 @@ pub fn run(n: usize, args: &[&str]) -> Output {
         Command::new(bin())
     } else {
         let mut c = Command::new("mpirun");
-        c.args(["-n", &n.to_string(), "--oversubscribe", bin()]);
+        // Unbound: tests run two at a time, and each mpirun would pin its rank 0 to core 0.
+        c.args([
+            "-n",
+            &n.to_string(),
+            "--oversubscribe",
+            "--bind-to",
+            "none",
+            bin(),
+        ]);
         c
     };
     mpi_env(&mut c);
