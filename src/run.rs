@@ -519,8 +519,13 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
         if let Some(s) = s {
             io(out.snapshot(step, step as f64 * dt, &s))?;
         }
+        let unconverged = observer.unconverged();
         for (name, e) in &heads {
             io(out.result(name, e, wall))?;
+            let plateau = !unconverged.contains(name);
+            io(out
+                .file
+                .set_attr_i64(&format!("/results/{name}"), "plateau", plateau as i64))?;
         }
         record_history(out, &observer, step, step as f64 * dt, wall)?;
         write_curves(out, &observer)?;
@@ -1124,6 +1129,13 @@ fn print_results(
             if u.stderr > blocked.stderr { "from the relaxation model" } else { "from blocking" },
             m.stderr(u.mean, t),
             blocked.stderr
+        );
+    }
+    let unconverged = ob.unconverged();
+    if !unconverged.is_empty() {
+        println!(
+            "  no blocking plateau for {}: the run is short against their correlation time, so these errors are lower bounds",
+            unconverged.join(", ")
         );
     }
     if let Some(res) = ob.poiseuille_residual() {

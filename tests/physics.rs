@@ -183,4 +183,6 @@ streaming_velocity = true
         "{se} against {want} (U = {u}, T = {t})"
     );
     assert!(se > 0.01 && se < 0.05, "{se}");
+    // The model sets U's error, so it counts as trusted although blocking saw no plateau.
+    assert!(plateau(&out, "streaming_velocity"));
 }

@@ -311,6 +311,40 @@ impl Observer {
         out
     }
 
+    /// Headline numbers whose blocking found no plateau (`BlockAverager::converged`): the
+    /// run is short against their correlation time, so their errors are lower bounds. The
+    /// streaming velocity and what derives from it count as converged when the momentum
+    /// relaxation sets their error.
+    pub fn unconverged(&self) -> Vec<&'static str> {
+        let mut out = Vec::new();
+        if !self.temperature.converged() {
+            out.push("temperature");
+        }
+        if self.spec.viscosity.is_some() && !self.amplitude.converged() {
+            out.push("viscosity");
+        }
+        if let Some(m) = &self.msd {
+            if !m.d.converged() {
+                out.push("diffusion");
+            }
+        }
+        if self.spec.drag {
+            for (c, name) in ["drag_x", "drag_y", "drag_z"].into_iter().enumerate() {
+                if !self.drag[c].converged() {
+                    out.push(name);
+                }
+            }
+        }
+        let floored = self.streaming_velocity().stderr > self.streaming[0].stderr();
+        if self.spec.streaming && !floored && !self.streaming[0].converged() {
+            out.push("streaming_velocity");
+            if self.spec.stokes.is_some() {
+                out.extend(["u_inf", "stokes_radius", "cs", "reynolds"]);
+            }
+        }
+        out
+    }
+
     /// Time over which the samples were taken.
     pub fn sampled_time(&self) -> f64 {
         self.samples as f64 * self.spec.every as f64 * self.spec.dt

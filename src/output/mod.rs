@@ -3,7 +3,7 @@
 //! - `/h5md` header and `/particles/all/{position,velocity,image,id,species}/{step,time,value}`
 //!   (H5MD 1.1; rows sorted by particle id; the final state always);
 //! - `/observables/<name>/{step,time,value}` time series;
-//! - `/results/<name>`: scalar with attributes `stderr`, `n_eff`, `wall_seconds`;
+//! - `/results/<name>`: scalar with attributes `stderr`, `n_eff`, `wall_seconds`, `plateau`;
 //! - `/history/<name>/{step,time,value}`, value = [wall_seconds, sim_time, mean, stderr];
 //! - `/profile/*`, `/rdf/*`, `/msd/*` when those observables are on.
 

@@ -108,6 +108,14 @@ pub fn result(file: &Path, name: &str) -> (f64, f64) {
     (v, e)
 }
 
+/// The `plateau` attribute of `/results/<name>`: whether its error can be trusted.
+pub fn plateau(file: &Path, name: &str) -> bool {
+    let f = H5File::open_read(file).unwrap();
+    f.get_attr_i64(&format!("/results/{name}"), "plateau")
+        .unwrap()
+        == 1
+}
+
 /// Lines of stderr that report an error or an instability.
 pub fn error_lines(o: &std::process::Output) -> Vec<String> {
     stderr(o)
