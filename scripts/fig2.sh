@@ -15,7 +15,7 @@
 #
 # Writes OUT/fig2.csv, OUT/fig2.md and OUT/table3.md, and draws OUT/fig2.png when the
 # plotting environment can be set up.
-#   scripts/fig2.sh                  # full sweep (about an hour on 2 cores)
+#   scripts/fig2.sh                  # full sweep (about 75 min on 2 cores)
 #   scripts/fig2.sh --quick          # 400 steps per run: checks the pipeline
 #   FLUIDS="2 6" OUT=results/f2 scripts/fig2.sh      (NO_PLOTS=1: skip the PNG)
 #   POINTS="5:0.004:0.02 7:0.3:0.05" scripts/fig2.sh  # fluid:Re:eps, instead of the defaults
@@ -31,10 +31,11 @@ bash scripts/setup.sh
 ranks="${RANKS:-1}"
 jobs="${JOBS:-2}"
 fluids="${FLUIDS:-2 5 6 7}"
-# Re from about 0.002 to 1 (Mach <= 0.25 with c = 3.8); eps is what the budget allows.
+# Re from about 0.001 to 1 (Mach <= 0.25 with c = 3.8); eps is what the budget allows.
 # Listed longest first, so that the JOBS slots finish together.
 points="${POINTS:-5:0.001:0.05 6:0.5:0.04 6:0.9:0.03 5:0.0018:0.04 5:0.003:0.025 2:0.009:0.04 \
-7:0.2:0.05 5:0.0045:0.02 7:0.4:0.03 2:0.02:0.025 7:0.7:0.02 5:0.009:0.02 2:0.04:0.02}"
+2:0.005:0.05 7:0.1:0.1 7:0.2:0.05 5:0.0045:0.02 7:0.4:0.03 2:0.02:0.025 7:0.7:0.02 \
+5:0.009:0.02 2:0.04:0.02}"
 out="${OUT:-results/fig2}"
 table2="${TABLE2:-results/table2/table2.csv}"
 mkdir -p "$out/runs"
