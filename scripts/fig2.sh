@@ -19,7 +19,7 @@
 #   scripts/fig2.sh --quick          # 400 steps per run: checks the pipeline
 #   FLUIDS="2 6" OUT=results/f2 scripts/fig2.sh      (NO_PLOTS=1: skip the PNG)
 #   POINTS="5:0.004:0.02 7:0.3:0.05" scripts/fig2.sh  # fluid:Re:eps, instead of the defaults
-#   REUSE=1 scripts/fig2.sh         # keep finished runs
+#   REUSE=1 scripts/fig2.sh         # keep finished runs of unchanged scenes
 #   JOBS=2 RANKS=1                   # runs at a time and ranks per run (the defaults)
 #   DT=0.0025 TABLE2=ref.csv         # another dt, with mu and R_SE measured at it
 set -euo pipefail
@@ -66,11 +66,9 @@ key() { sed -nE "s/^$2 = ([-0-9.e]+).*/\1/p" "$1" | head -1; }
 # 1. One scene per point. The run's reference carries no error, so that --target-error
 # measures the run's own statistics; the reference's error enters the tables below.
 tags=()
-index=0
 for p in $points; do
     IFS=: read -r n re eps <<< "$p"
     case " $fluids " in *" $n "*) ;; *) continue ;; esac
-    index=$((index + 1))
     read -r mu mue rse rsee src < <(reference "$n")
     dt="${DT:-$(key "inputs/fluids/fluid$n-diffusion.toml" dt)}"
     # U_inf for the target Re; the Stokes force at it; the Hasimoto U to start from (Eq. 10);
@@ -93,7 +91,9 @@ for p in $points; do
         echo "initial_velocity = [$u0, 0, 0]"
         printf '[[species]]\nname = "solid"\na = 25.0\nfrozen = true\n[[particles]]\nspecies = "solid"\nposition = [5, 5, 5]\n'
         thermostat "$n"
-        printf '[run]\ndt = %s\nsteps = %s\nequilibrate = %s\nseed = %s\n' "$dt" "$steps" "$eq" "$((1000 * n + index))"
+        # The seed follows from the point itself, so editing the list leaves the others alone.
+        printf '[run]\ndt = %s\nsteps = %s\nequilibrate = %s\nseed = %s\n' "$dt" "$steps" "$eq" \
+            "$(printf '%s' "$tag" | cksum | cut -d' ' -f1)"
         printf '[observe]\nevery = 10\n[reference]\n'
         echo "viscosity = $mu"
         echo "stokes_einstein_radius = $rse"
@@ -117,12 +117,15 @@ run_point() {
         cat "$out/runs/$tag.err" >&2
         return 1
     }
+    cp "$out/runs/$tag.toml" "$out/runs/$tag.ran.toml"
 }
 running=0
 failed=0
 for tag in "${tags[@]}"; do
     log="$out/runs/$tag.log"
-    if [ "${REUSE:-0}" = 1 ] && grep -q '^results' "$log" 2> /dev/null && ! grep -q '^interrupted' "$log"; then
+    # A finished run is kept only if it ran the very scene written above.
+    if [ "${REUSE:-0}" = 1 ] && cmp -s "$out/runs/$tag.toml" "$out/runs/$tag.ran.toml" \
+        && grep -q '^results' "$log" 2> /dev/null && ! grep -q '^interrupted' "$log"; then
         continue
     fi
     run_point "$tag" &
