@@ -521,11 +521,7 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
         }
         let unconverged = observer.unconverged();
         for (name, e) in &heads {
-            io(out.result(name, e, wall))?;
-            let plateau = !unconverged.contains(name);
-            io(out
-                .file
-                .set_attr_i64(&format!("/results/{name}"), "plateau", plateau as i64))?;
+            io(out.result(name, e, wall, !unconverged.contains(name)))?;
         }
         record_history(out, &observer, step, step as f64 * dt, wall)?;
         write_curves(out, &observer)?;
@@ -650,13 +646,7 @@ fn relaxation(scene: &Scene) -> Option<MomentumRelaxation> {
     let driven = force != 0.0 && scene.reverse_poiseuille_g.is_none();
     (ob.streaming_velocity && driven && !scene.bodies.is_empty()).then(|| MomentumRelaxation {
         force,
-        mass: scene.species[0].mass * scene.n_fluid() as f64
-            + scene
-                .particles
-                .iter()
-                .filter(|p| !scene.species[p.species].frozen)
-                .map(|p| scene.species[p.species].mass)
-                .sum::<f64>(),
+        mass: free_total(scene, |s| s.mass),
         kt: scene.kt,
     })
 }
@@ -1091,12 +1081,18 @@ fn print_history(h: &[(f64, f64, Vec<(&'static str, Estimate)>)]) {
 
 /// Total body force along x on the free particles: the mean drag in a steady state.
 fn total_body_force_x(scene: &Scene) -> f64 {
-    scene.species[0].body_force[0] * scene.n_fluid() as f64
+    free_total(scene, |s| s.body_force[0])
+}
+
+/// Sum of a species property over the free particles: the fluid, then the placed ones.
+fn free_total(scene: &Scene, of: impl Fn(&config::Species) -> f64) -> f64 {
+    of(&scene.species[0]) * scene.n_fluid() as f64
         + scene
             .particles
             .iter()
-            .filter(|p| !scene.species[p.species].frozen)
-            .map(|p| scene.species[p.species].body_force[0])
+            .map(|p| &scene.species[p.species])
+            .filter(|s| !s.frozen)
+            .map(of)
             .sum::<f64>()
 }
 
@@ -1126,7 +1122,7 @@ fn print_results(
         println!(
             "  streaming velocity: momentum relaxes over M U/F = {tau:.3} t, sampled {t:.1} t ({:.1} of them); stderr {} (relaxation model {:.5}, blocking {:.5})",
             t / tau,
-            if u.stderr > blocked.stderr { "from the relaxation model" } else { "from blocking" },
+            if ob.streaming_from_model() { "from the relaxation model" } else { "from blocking" },
             m.stderr(u.mean, t),
             blocked.stderr
         );

@@ -335,14 +335,19 @@ impl Observer {
                 }
             }
         }
-        let floored = self.streaming_velocity().stderr > self.streaming[0].stderr();
-        if self.spec.streaming && !floored && !self.streaming[0].converged() {
+        if self.spec.streaming && !self.streaming_from_model() && !self.streaming[0].converged() {
             out.push("streaming_velocity");
             if self.spec.stokes.is_some() {
                 out.extend(["u_inf", "stokes_radius", "cs", "reynolds"]);
             }
         }
         out
+    }
+
+    /// True when the momentum relaxation, not blocking, sets the streaming velocity's error.
+    pub fn streaming_from_model(&self) -> bool {
+        self.spec.relaxation.is_some()
+            && self.streaming_velocity().stderr > self.streaming[0].stderr()
     }
 
     /// Time over which the samples were taken.

@@ -69,12 +69,15 @@ impl RunOutput {
         Ok(())
     }
 
-    pub fn result(&self, name: &str, e: &Estimate, wall: f64) -> Result<(), String> {
+    /// A headline number; `plateau` says whether its error can be trusted (1) or is a lower
+    /// bound (0).
+    pub fn result(&self, name: &str, e: &Estimate, wall: f64, plateau: bool) -> Result<(), String> {
         let path = format!("/results/{name}");
         self.file.write_f64(&path, &[e.mean], &[])?;
         self.file.set_attr_f64(&path, "stderr", e.stderr)?;
         self.file.set_attr_f64(&path, "n_eff", e.n_eff)?;
-        self.file.set_attr_f64(&path, "wall_seconds", wall)
+        self.file.set_attr_f64(&path, "wall_seconds", wall)?;
+        self.file.set_attr_i64(&path, "plateau", plateau as i64)
     }
 
     pub fn history(
