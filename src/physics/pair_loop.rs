@@ -192,7 +192,9 @@ pub struct PairScratch {
     // Partners within rc of one particle, and their separations.
     cj: Vec<u32>,
     cd: Vec<[f64; 3]>,
+    cr2: Vec<f64>,
     r2: Vec<f64>,
+    hits: Vec<u32>,
     batch: Option<Box<Batch>>,
 }
 
@@ -270,12 +272,11 @@ impl NeighborList {
                     sc.nj.clear();
                     let push_cell =
                         |sc: &mut PairScratch, (b0, b1): (usize, usize), s: [f64; 3]| {
-                            for j in b0..b1 {
-                                sc.nx.push(x[j][0] + s[0]);
-                                sc.ny.push(x[j][1] + s[1]);
-                                sc.nz.push(x[j][2] + s[2]);
-                                sc.nj.push(j as u32);
-                            }
+                            let xs = &x[b0..b1];
+                            sc.nx.extend(xs.iter().map(|p| p[0] + s[0]));
+                            sc.ny.extend(xs.iter().map(|p| p[1] + s[1]));
+                            sc.nz.extend(xs.iter().map(|p| p[2] + s[2]));
+                            sc.nj.extend(b0 as u32..b1 as u32);
                         };
                     push_cell(sc, (a0, a1), [0.0; 3]);
                     for &(dx, dy, dz) in HALF_SHELL.iter() {
@@ -301,12 +302,12 @@ impl NeighborList {
                     let len = sc.nj.len();
                     if sc.r2.len() < len {
                         sc.r2.resize(len, 0.0);
+                        sc.hits.resize(len, 0);
                     }
                     for ia in 0..na {
                         let i = a0 + ia;
                         let k0 = if a_owned { ia + 1 } else { na };
                         let at = self.j.len();
-                        self.j.resize(at + (len - k0), 0);
                         let xi = x[i];
                         let (nx, ny, nz, nj) = (
                             &sc.nx[k0..len],
@@ -320,13 +321,15 @@ impl NeighborList {
                             let (ddx, ddy, ddz) = (xi[0] - nx[k], xi[1] - ny[k], xi[2] - nz[k]);
                             r2[k] = ddx * ddx + ddy * ddy + ddz * ddz;
                         }
-                        let out = &mut self.j[at..];
+                        // Compacted into scratch (every slot written, hits kept), so the
+                        // list itself only grows by the hits.
+                        let out = &mut sc.hits[..r2.len()];
                         let mut m = 0;
                         for k in 0..r2.len() {
                             out[m] = nj[k];
                             m += (r2[k] < loose) as usize;
                         }
-                        self.j.truncate(at + m);
+                        self.j.extend_from_slice(&out[..m]);
                         self.row_begin[i] = at as u32;
                         self.row_end[i] = (at + m) as u32;
                     }
@@ -367,6 +370,8 @@ pub fn accumulate<F: PairForce>(
     };
     let (x, vt, id, sp) = (&p.x[..], &p.vt[..], &p.id[..], &p.species[..]);
     let ns = tables.n_species;
+    // One species that interacts with itself: no table lookups.
+    let uniform_a = (ns == 1 && !tables.skip[0]).then_some(tables.a_ij[0]);
     let mut overflow = None;
     let mut m = 0usize;
     for i in 0..p.n_total() {
@@ -384,41 +389,47 @@ pub fn accumulate<F: PairForce>(
         if sc.cj.len() < row.len() {
             sc.cj.resize(row.len(), 0);
             sc.cd.resize(row.len(), [0.0; 3]);
+            sc.cr2.resize(row.len(), 0.0);
         }
-        let (cj, cd) = (&mut sc.cj[..], &mut sc.cd[..]);
+        let (cj, cd, cr2) = (&mut sc.cj[..], &mut sc.cd[..], &mut sc.cr2[..]);
         // Far from every face, a partner (within margin) lies inside the box and closer
         // than L/2, so the minimum image is the plain difference, bit for bit.
         let interior = (0..3).all(|k| xi[k] > margin && xi[k] < bx.length[k] - margin);
         let mc = if interior {
-            within(row, x, rc2, cj, cd, |xj| {
+            within(row, x, rc2, cj, cd, cr2, |xj| {
                 [xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2]]
             })
         } else {
-            within(row, x, rc2, cj, cd, |xj| bx.min_image(&xi, xj))
+            within(row, x, rc2, cj, cd, cr2, |xj| bx.min_image(&xi, xj))
         };
+        let (cj, cd, cr2) = (&cj[..], &cd[..], &cr2[..]);
         // Stage B: the batch entries of those.
-        let srow = sp[i] as usize * ns;
         for c in 0..mc {
             let j = cj[c] as usize;
-            let t = srow + sp[j] as usize;
-            if tables.skip[t] {
-                continue;
-            }
+            let a = match uniform_a {
+                Some(a) => a,
+                None => {
+                    let t = sp[i] as usize * ns + sp[j] as usize;
+                    if tables.skip[t] {
+                        continue;
+                    }
+                    tables.a_ij[t]
+                }
+            };
             if m == BATCH {
                 // Only a row longer than a batch (extreme densities) gets here.
                 flush(force, &mut bt, m, p, acc, &mut overflow);
                 m = 0;
             }
-            let d = cd[c];
-            let vj = &vt[j];
+            let (d, vj) = (cd[c], &vt[j]);
             // d.dv is symmetric under i <-> j, like r2 and the noise key (min/max id).
             let k = m & MASK;
             bt.dd[k] = d[0] * (vi[0] - vj[0]) + d[1] * (vi[1] - vj[1]) + d[2] * (vi[2] - vj[2]);
-            bt.r2[k] = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            bt.r2[k] = cr2[c];
             bt.d[k] = d;
             bt.bi[k] = i as u32;
             bt.bj[k] = j as u32;
-            bt.a[k] = tables.a_ij[t];
+            bt.a[k] = a;
             bt.lo[k] = idi.min(id[j]);
             bt.hi[k] = idi.max(id[j]);
             m += 1;
@@ -442,8 +453,8 @@ fn periodic_shift(raw: i32, n: usize, l: f64) -> f64 {
     }
 }
 
-/// Keeps the partners of `row` closer than rc (separation by `sep`) in `cj`/`cd`, without a
-/// branch; returns how many.
+/// Keeps the partners of `row` closer than rc (separation by `sep`) in `cj`/`cd`/`cr2`,
+/// without a branch; returns how many.
 #[inline(always)]
 fn within(
     row: &[u32],
@@ -451,6 +462,7 @@ fn within(
     rc2: f64,
     cj: &mut [u32],
     cd: &mut [[f64; 3]],
+    cr2: &mut [f64],
     sep: impl Fn(&[f64; 3]) -> [f64; 3],
 ) -> usize {
     let mut mc = 0;
@@ -459,6 +471,7 @@ fn within(
         let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
         cj[mc] = j;
         cd[mc] = d;
+        cr2[mc] = r2;
         mc += (r2 < rc2) as usize;
     }
     mc
@@ -484,6 +497,9 @@ fn flush<F: PairForce>(
     };
     force.f_over_r_batch(&batch, &mut bt.noise[..m], &mut bt.out[..m]);
     let n_local = p.n_local;
+    // Batches run row by row, so i's share is summed in registers until i changes (integer
+    // sums: the order does not matter).
+    let (mut cur, mut si) = (usize::MAX, [0i64; 3]);
     for k in 0..m {
         let (i, j) = (bt.bi[k] as usize, bt.bj[k] as usize);
         let q = match fixed_pair_force(bt.out[k], bt.d[k]) {
@@ -497,12 +513,13 @@ fn flush<F: PairForce>(
                 continue;
             }
         };
-        if i < n_local {
-            let a = &mut acc[i];
-            a[0] += q[0];
-            a[1] += q[1];
-            a[2] += q[2];
+        if i != cur {
+            if cur < n_local {
+                add_fixed(&mut acc[cur], si);
+            }
+            (cur, si) = (i, [0; 3]);
         }
+        si = [si[0] + q[0], si[1] + q[1], si[2] + q[2]];
         if j < n_local {
             let a = &mut acc[j];
             a[0] -= q[0];
@@ -510,6 +527,16 @@ fn flush<F: PairForce>(
             a[2] -= q[2];
         }
     }
+    if cur < n_local {
+        add_fixed(&mut acc[cur], si);
+    }
+}
+
+#[inline(always)]
+fn add_fixed(a: &mut [i64; 3], q: [i64; 3]) {
+    a[0] += q[0];
+    a[1] += q[1];
+    a[2] += q[2];
 }
 
 #[cfg(test)]

@@ -7,6 +7,9 @@
 //! Generator: Philox4x32-10, J. K. Salmon, M. A. Moraes, R. O. Dror,
 //! D. E. Shaw, "Parallel random numbers: as easy as 1, 2, 3", SC11 (2011),
 //! doi:10.1145/2063384.2063405. Written from the paper's description.
+//! The batch calls run it on the vector unit ([`simd`]), with the same bits.
+
+mod simd;
 
 const PHILOX_M0: u32 = 0xD251_1F53;
 const PHILOX_M1: u32 = 0xCD9E_8D57;
@@ -126,9 +129,8 @@ impl PairRng {
         SQRT_3 * u32_to_symmetric(w[0])
     }
 
-    /// `uniform_unit_variance` for many pairs at once (`lo[k] <= hi[k]` already sorted), as
-    /// one straight-line loop the compiler can vectorise across pairs. Same bits as the
-    /// scalar call.
+    /// `uniform_unit_variance` for many pairs at once (`lo[k] <= hi[k]` already sorted), on
+    /// the vector unit where the CPU has one. Same bits as the scalar call.
     pub fn uniform_unit_variance_batch(
         &self,
         step: u64,
@@ -140,14 +142,17 @@ impl PairRng {
         let (c2, c3) = counter_tail(step, purpose);
         let n = out.len().min(lo.len()).min(hi.len());
         let (lo, hi, out) = (&lo[..n], &hi[..n], &mut out[..n]);
-        for k in 0..n {
+        let done = simd::philox_prefix(simd::detect(), self.key, c2, c3, lo, hi, |k, w| {
+            out[k] = SQRT_3 * u32_to_symmetric(w[0]);
+        });
+        for k in done..n {
             let w = philox4x32_10([lo[k], hi[k], c2, c3], self.key);
             out[k] = SQRT_3 * u32_to_symmetric(w[0]);
         }
     }
 
     /// `bits` for many pairs at once (`lo[k] <= hi[k]` already sorted), written into `out`,
-    /// as one straight-line loop the compiler can vectorise across pairs.
+    /// on the vector unit where the CPU has one.
     pub fn bits_batch(
         &self,
         step: u64,
@@ -159,7 +164,10 @@ impl PairRng {
         let (c2, c3) = counter_tail(step, purpose);
         let n = out.len().min(lo.len()).min(hi.len());
         let (lo, hi, out) = (&lo[..n], &hi[..n], &mut out[..n]);
-        for k in 0..n {
+        let done = simd::philox_prefix(simd::detect(), self.key, c2, c3, lo, hi, |k, w| {
+            out[k] = w;
+        });
+        for k in done..n {
             out[k] = philox4x32_10([lo[k], hi[k], c2, c3], self.key);
         }
     }

@@ -1,0 +1,185 @@
+//! Philox4x32-10 for many counters at once, with AVX-512F (8 lanes) or AVX2 (4 lanes), bit
+//! for bit the scalar [`super::philox4x32_10`] (integer arithmetic only, so there is nothing
+//! to round differently).
+//!
+//! Each 64-bit lane holds one counter word in its low half. The even-lane 32x32 -> 64
+//! multiply (`vpmuludq`) then gives both halves of a Philox product at once: lo is the low
+//! half of the lane, hi the lane shifted right by 32. The high halves of the other words
+//! carry garbage that no later step reads.
+
+#[cfg(target_arch = "x86_64")]
+use std::arch::x86_64::*;
+
+use super::{PHILOX_M0, PHILOX_M1, PHILOX_W0, PHILOX_W1};
+
+/// The vector unit a batch may use, detected once per call (a cached atomic load).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Level {
+    Scalar,
+    Avx2,
+    Avx512,
+}
+
+pub fn detect() -> Level {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx512f") {
+            return Level::Avx512;
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            return Level::Avx2;
+        }
+    }
+    Level::Scalar
+}
+
+/// The ten round keys: key + r (W0, W1), r = 0..9.
+fn round_keys(key: [u32; 2]) -> [[u32; 2]; 10] {
+    let mut k = [key; 10];
+    for r in 1..10 {
+        k[r] = [
+            k[r - 1][0].wrapping_add(PHILOX_W0),
+            k[r - 1][1].wrapping_add(PHILOX_W1),
+        ];
+    }
+    k
+}
+
+/// Runs Philox on counters (lo[k], hi[k], c2, c3) for the longest prefix the vector unit
+/// covers in whole lanes, calling `emit(k, words)` for each; returns the prefix length (the
+/// caller does the rest with the scalar generator).
+#[inline(always)]
+pub fn philox_prefix<F: FnMut(usize, [u32; 4])>(
+    level: Level,
+    key: [u32; 2],
+    c2: u32,
+    c3: u32,
+    lo: &[u32],
+    hi: &[u32],
+    emit: F,
+) -> usize {
+    let n = lo.len().min(hi.len());
+    let keys = round_keys(key);
+    match level {
+        // SAFETY: the level was detected at run time, so the CPU has these features.
+        #[cfg(target_arch = "x86_64")]
+        Level::Avx512 => unsafe { run512(&keys, c2, c3, &lo[..n], &hi[..n], emit) },
+        #[cfg(target_arch = "x86_64")]
+        Level::Avx2 => unsafe { run256(&keys, c2, c3, &lo[..n], &hi[..n], emit) },
+        _ => 0,
+    }
+}
+
+/// One vector kernel per instruction set: `$lanes` counters per vector, the load widening
+/// `$lanes` u32 to u64, and the lane-wise multiply, shift, xor, broadcast and store.
+macro_rules! philox_kernel {
+    ($name:ident, $feature:literal, $lanes:literal, $load:expr, $mul:ident, $srli:ident,
+     $xor:ident, $set1:ident, $store:ident) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $feature)]
+        unsafe fn $name<F: FnMut(usize, [u32; 4])>(
+            keys: &[[u32; 2]; 10],
+            c2: u32,
+            c3: u32,
+            lo: &[u32],
+            hi: &[u32],
+            mut emit: F,
+        ) -> usize {
+            const L: usize = $lanes;
+            let (m0, m1) = ($set1(PHILOX_M0 as i64), $set1(PHILOX_M1 as i64));
+            // Broadcast once: the rounds then read them as memory operands.
+            let kv = keys.map(|[a, b]| [$set1(a as i64), $set1(b as i64)]);
+            let mut k = 0;
+            while k + L <= lo.len() {
+                // SAFETY: k + L <= len, so both loads of L words stay inside the slices.
+                let mut x0 = $load(lo.as_ptr().add(k));
+                let mut x1 = $load(hi.as_ptr().add(k));
+                let mut x2 = $set1(c2 as i64);
+                let mut x3 = $set1(c3 as i64);
+                for &[k0, k1] in &kv {
+                    let p0 = $mul(m0, x0);
+                    let p1 = $mul(m1, x2);
+                    x0 = $xor($xor($srli::<32>(p1), x1), k0);
+                    x1 = p1;
+                    x2 = $xor($xor($srli::<32>(p0), x3), k1);
+                    x3 = p0;
+                }
+                let mut w = [[0u64; L]; 4];
+                for (q, x) in [x0, x1, x2, x3].into_iter().enumerate() {
+                    $store(w[q].as_mut_ptr().cast(), x);
+                }
+                for l in 0..L {
+                    let lane = [w[0][l], w[1][l], w[2][l], w[3][l]];
+                    emit(k + l, lane.map(|v| v as u32));
+                }
+                k += L;
+            }
+            k
+        }
+    };
+}
+
+philox_kernel!(
+    run512,
+    "avx512f",
+    8,
+    |p: *const u32| _mm512_cvtepu32_epi64(_mm256_loadu_si256(p.cast())),
+    _mm512_mul_epu32,
+    _mm512_srli_epi64,
+    _mm512_xor_si512,
+    _mm512_set1_epi64,
+    _mm512_storeu_si512
+);
+philox_kernel!(
+    run256,
+    "avx2",
+    4,
+    |p: *const u32| _mm256_cvtepu32_epi64(_mm_loadu_si128(p.cast())),
+    _mm256_mul_epu32,
+    _mm256_srli_epi64,
+    _mm256_xor_si256,
+    _mm256_set1_epi64x,
+    _mm256_storeu_si256
+);
+
+#[cfg(test)]
+mod tests {
+    use super::super::philox4x32_10;
+    use super::*;
+
+    /// Every level the CPU has gives the scalar words, for counters spread over the u32
+    /// range and a length that leaves a scalar tail.
+    #[test]
+    fn vector_levels_match_scalar() {
+        let key = [0x299f_31d0, 0xa409_3822];
+        let n = 1003;
+        let lo: Vec<u32> = (0..n as u32)
+            .map(|k| k.wrapping_mul(2_654_435_761))
+            .collect();
+        let hi: Vec<u32> = lo.iter().map(|&a| a ^ 0xdead_beef).collect();
+        let best = detect();
+        let mut levels = vec![Level::Scalar];
+        if best != Level::Scalar {
+            levels.push(Level::Avx2);
+        }
+        if best == Level::Avx512 {
+            levels.push(Level::Avx512);
+        }
+        for level in levels {
+            let mut seen = 0;
+            let done = philox_prefix(level, key, 0x5678_9abc, 0xffff_0003, &lo, &hi, |k, w| {
+                assert_eq!(
+                    w,
+                    philox4x32_10([lo[k], hi[k], 0x5678_9abc, 0xffff_0003], key),
+                    "{level:?}, k = {k}"
+                );
+                assert_eq!(k, seen);
+                seen += 1;
+            });
+            assert_eq!(done, seen);
+            if level != Level::Scalar {
+                assert!(done > n - 8, "{level:?} covered only {done} of {n}");
+            }
+        }
+    }
+}
