@@ -6,7 +6,8 @@
 #   scripts/bench.sh            # 2000 steps each
 #   STEPS=500 REPEAT=1 scripts/bench.sh
 # Each case runs REPEAT times (default 3), interleaved; the best run counts, since this
-# machine's speed varies from run to run by up to 30 %.
+# machine's speed varies from run to run by up to 30 %. Two independent 1-rank runs at once
+# measure what the hardware itself allows two processes, the ceiling of the efficiency.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bash scripts/setup.sh
@@ -26,6 +27,20 @@ for k in $(seq 1 "$repeat"); do
         done
     done
 done
+# The machine's own ceiling for 2-rank efficiency: two independent 1-rank runs at once (no
+# MPI, nothing shared but the hardware), against one alone.
+pair=0
+for k in $(seq 1 "$repeat"); do
+    target/release/dpd-par inputs/bench.toml --steps "$steps" --output "$tmp/pa.h5" 2>/dev/null | grep '^performance:' > "$tmp/pa" &
+    target/release/dpd-par inputs/bench.toml --steps "$steps" --output "$tmp/pb.h5" 2>/dev/null | grep '^performance:' > "$tmp/pb"
+    wait
+    r="$(cat "$tmp/pa" "$tmp/pb" | sed -E 's/.*: ([0-9.e+]+) particle-steps\/s.*/\1/' | awk '{ s += $1 } END { print s }')"
+    echo "bench, two independent 1-rank runs at once, run $k: $r particle-steps/s together"
+    pair="$(awk -v a="$pair" -v b="$r" 'BEGIN { print (b > a) ? b : a }')"
+done
+awk -v p="$pair" -v r1="${rate[bench1]}" -v r2="${rate[bench2]}" 'BEGIN {
+    printf "two independent 1-rank DPD runs at once: %.2f M particle-steps/s together, %.0f %% of twice one alone (the ceiling for the 2-rank efficiency on this machine; 2 ranks reach %.0f %% of it)\n",
+        p/1e6, 100*p/(2*r1), 100*r2/p }'
 for scene in bench bench-la; do
     awk -v s="$scene" -v r1="${rate[${scene}1]}" -v r2="${rate[${scene}2]}" 'BEGIN {
         printf "%s, 24000 particles, best of runs: 1 rank %.2f M particle-steps/s, 2 ranks %.2f M particle-steps/s, parallel efficiency %.0f %%\n",

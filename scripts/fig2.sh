@@ -148,7 +148,8 @@ csv="$out/fig2.csv"
 # r_se_inf is R_SE from D extrapolated to an infinite box with the same constant (Yeh and
 # Hummer, J. Phys. Chem. B 108, 15873 (2004)): D_inf = D_L + 2.8373 kBT/(6 pi mu L_D), so
 # 1/R_SE_inf = 1/R_SE + 2.8373/L_D, with L_D = 10 the box of table2.sh's diffusion runs.
-echo "fluid,re_target,eps,re,re_err,cs,cs_err,cs_fig2,cs_fig2_err,u,u_err,u_inf,u_inf_err,stokes_radius,stokes_radius_err,r_se,r_se_err,mu,mu_err,body_force,tau,sampled_t,wall_s,stopped,reference,cs_2837,stokes_radius_2837,r_se_inf" > "$csv"
+# pe is the Peclet number of Eq. 13, Re Sc, with Sc = mu/(rho D) = 6 pi mu^2 R_SE/(rho kBT).
+echo "fluid,re_target,eps,re,re_err,cs,cs_err,cs_fig2,cs_fig2_err,u,u_err,u_inf,u_inf_err,stokes_radius,stokes_radius_err,r_se,r_se_err,mu,mu_err,body_force,tau,sampled_t,wall_s,stopped,reference,cs_2837,stokes_radius_2837,r_se_inf,pe" > "$csv"
 for tag in "${tags[@]}"; do
     read -r n re eps mue rsee tau src < "$out/runs/$tag.point"
     log="$out/runs/$tag.log"
@@ -171,10 +172,10 @@ for tag in "${tags[@]}"; do
         -v stopped="$stopped" -v src="$src" -v nf="$n_free" 'BEGIN {
         c2 = cs; c2e = cse; if (re > 0.1) { c2 = cs * ui / u; c2e = cse * ui / u }
         pi = 3.141592653589793; F = f * nf; u2 = u + 2.8373 * F / (6 * pi * mu * 10);
-        printf "%s,%s,%s,%s,%s,%s,%s,%.5g,%.3g,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%.5g,%.5g,%.5g\n",
+        printf "%s,%s,%s,%s,%s,%s,%s,%.5g,%.3g,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%.5g,%.5g,%.5g,%.4g\n",
             n, ret, eps, re, ree, cs, cse, c2, c2e, u, ue, ui, uie, rs, rsem, rse, rsee, mu, mue,
             f, tau, st, w, stopped, src, F / (pi * mu * rse * u2), F / (6 * pi * mu * u2),
-            rse / (1 + 2.8373 * rse / 10) }' >> "$csv"
+            rse / (1 + 2.8373 * rse / 10), re * 6 * pi * mu * mu * rse / 3 }' >> "$csv"
     echo "fluid $n, Re $re: Re = $rem +- $reme, Cs = $cs +- $cse, R_S = $rs +- $rse_m (R_SE $rse), sampled $st t, wall $w s, stopped by $stopped"
 done
 
@@ -190,11 +191,11 @@ sorted="$(tail -n +2 "$csv" | sort -t, -k1,1n -k2,2g)"
     echo
     echo "Cs (L -> inf) has U_inf with 2.837 R/L and R_SE from D extrapolated to an infinite box."
     echo
-    echo "| fluid | Re | Cs | Cs (Fig. 2) | Cs (2.837 R/L) | Cs (L -> inf) | Oseen 6(1 + 3 Re/16) | R_S | R_S / R_SE | tau | sampled t | stop | wall |"
-    echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    echo "| fluid | Re | Pe | Cs | Cs (Fig. 2) | Cs (2.837 R/L) | Cs (L -> inf) | Oseen 6(1 + 3 Re/16) | R_S | R_S / R_SE | tau | sampled t | stop | wall |"
+    echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     awk -F, 'NR > 1 { o = 6 * (1 + 3 * $4 / 16);
-        printf "| %d | %.4g +- %.2g | %.4g +- %.2g | %.4g +- %.2g | %.4g | %.4g | %.4g | %.4g +- %.2g | %.4f +- %.4f | %.0f | %.0f | %s | %.0f s |\n",
-            $1, $4, $5, $6, $7, $8, $9, $26, $26 * $16 / $28, o, $14, $15, $14 / $16, $15 / $16, $21, $22, $24, $23 }' "$csv"
+        printf "| %d | %.4g +- %.2g | %.3g | %.4g +- %.2g | %.4g +- %.2g | %.4g | %.4g | %.4g | %.4g +- %.2g | %.4f +- %.4f | %.0f | %.0f | %s | %.0f s |\n",
+            $1, $4, $5, $29, $6, $7, $8, $9, $26, $26 * $16 / $28, o, $14, $15, $14 / $16, $15 / $16, $21, $22, $24, $23 }' "$csv"
 } > "$out/fig2.md"
 # Table III: R_S against R_SE over the runs below each Re bound (weighted by the run's own
 # error). The reference error (mu's on R_S, R_SE's own) is common to a fluid's runs, so it is
@@ -213,6 +214,22 @@ sorted="$(tail -n +2 "$csv" | sort -t, -k1,1n -k2,2g)"
                 printf "| < %s | %d | %.4f | %.4f +- %.4f | %.1f +- %.1f %% | %s %% | %.1f %% | %.1f %% |\n",
                     b, n, r, rs, 1 / sqrt(sw), 100 * (r - rs) / r, 100 * e / r, p, 100 * (r - s2 / sw) / r,
                     100 * (si - s2) / si }' "$csv"
+    done
+    # The same by Pe (Eq. 13): the departure follows Pe across fluids, not Re.
+    echo
+    echo "By Peclet number Pe = Re Sc (Eq. 13), R_S / R_SE weighted as above, fluids 2, 5 and 7"
+    echo "(fluid 6, Sc < 1, is the paper's own exception to Oseen's law):"
+    echo
+    echo "| Pe range | runs | R_S / R_SE (Eq. 10, D at L = 10) | both at L -> inf |"
+    echo "|---|---|---|---|"
+    for b in 3 10 30 1e9; do
+        awk -F, -v b="$b" 'NR > 1 && $1 != 6 && $29 < b && $15 > 0 {
+                w = 1 / ($15 * $15); sw += w; q += w * $14 / $16; qi += w * $27 / $28;
+                st += w / ($16 * $16); sys += w * sqrt(($19 / $18) ^ 2 + ($17 / $16) ^ 2); n++ }
+            END { lab = (b > 1e8) ? "all" : "< " b
+                if (n == 0) { printf "| %s | 0 | - | - |\n", lab; exit }
+                r = q / sw; e = sqrt(st / (sw * sw) + (r * sys / sw) ^ 2);
+                printf "| %s | %d | %.3f +- %.3f | %.3f |\n", lab, n, r, e, qi / sw }' "$csv"
     done
 } > "$out/table3.md"
 cat "$out/fig2.md" "$out/table3.md"
