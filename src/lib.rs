@@ -4,6 +4,7 @@
 
 pub mod checkpoint;
 pub mod comm;
+pub mod compact;
 pub mod config;
 pub mod domain;
 pub mod error;

@@ -7,6 +7,7 @@
 //! particle i from j is `round(F_ij * 2^32)` and j gets exactly the negative.
 
 use super::pair::{PairBatch, PairForce};
+use crate::compact;
 use crate::domain::{Decomposition, SimBox};
 use crate::particles::Particles;
 
@@ -302,7 +303,7 @@ impl NeighborList {
                     let len = sc.nj.len();
                     if sc.r2.len() < len {
                         sc.r2.resize(len, 0.0);
-                        sc.hits.resize(len, 0);
+                        sc.hits.resize(len + compact::SLACK, 0);
                     }
                     for ia in 0..na {
                         let i = a0 + ia;
@@ -321,15 +322,9 @@ impl NeighborList {
                             let (ddx, ddy, ddz) = (xi[0] - nx[k], xi[1] - ny[k], xi[2] - nz[k]);
                             r2[k] = ddx * ddx + ddy * ddy + ddz * ddz;
                         }
-                        // Compacted into scratch (every slot written, hits kept), so the
-                        // list itself only grows by the hits.
-                        let out = &mut sc.hits[..r2.len()];
-                        let mut m = 0;
-                        for k in 0..r2.len() {
-                            out[m] = nj[k];
-                            m += (r2[k] < loose) as usize;
-                        }
-                        self.j.extend_from_slice(&out[..m]);
+                        // Compacted into scratch, so the list only grows by the hits.
+                        let m = compact::below(r2, nj, loose, &mut sc.hits);
+                        self.j.extend_from_slice(&sc.hits[..m]);
                         self.row_begin[i] = at as u32;
                         self.row_end[i] = (at + m) as u32;
                     }
@@ -360,9 +355,10 @@ pub fn accumulate<F: PairForce>(
 ) -> Option<Overflow> {
     let mut bt = sc.batch();
     let rc2 = rc * rc;
-    // List partners are within rc + 2 skin at any time before the next build; the test
-    // below needs that distance from the faces and below half the box.
-    let margin = rc + 2.0 * list.skin;
+    // A particle more than rc from every face has all its partners within rc inside the
+    // box on its own side, so for them the plain difference is the minimum image, bit for
+    // bit; a partner the plain difference puts within rc is then also truly there.
+    let margin = rc;
     let margin = if bx.length.iter().all(|&l| margin < l / 2.0) {
         margin
     } else {
@@ -392,8 +388,6 @@ pub fn accumulate<F: PairForce>(
             sc.cr2.resize(row.len(), 0.0);
         }
         let (cj, cd, cr2) = (&mut sc.cj[..], &mut sc.cd[..], &mut sc.cr2[..]);
-        // Far from every face, a partner (within margin) lies inside the box and closer
-        // than L/2, so the minimum image is the plain difference, bit for bit.
         let interior = (0..3).all(|k| xi[k] > margin && xi[k] < bx.length[k] - margin);
         let mc = if interior {
             within(row, x, rc2, cj, cd, cr2, |xj| {

@@ -1,0 +1,92 @@
+//! Stream compaction for the neighbour-list build: keep the indices whose squared distance
+//! is below a bound, in order. With AVX2 eight candidates take one compare pair, one mask and
+//! one lane permutation from a table of the 256 masks; elsewhere a branch-free scalar loop.
+//! Both keep the same indices in the same order, so the list (and with it every later bit)
+//! does not depend on which runs.
+
+#[cfg(target_arch = "x86_64")]
+use std::arch::x86_64::*;
+
+/// Slots `out` needs beyond `r2.len()`: the vector path stores whole groups of 8.
+pub const SLACK: usize = 8;
+
+/// Writes `idx[k]` for every k with `r2[k] < bound` to the front of `out` (at least
+/// `r2.len() + SLACK` long), in order; returns how many.
+#[inline]
+pub fn below(r2: &[f64], idx: &[u32], bound: f64, out: &mut [u32]) -> usize {
+    let n = r2.len().min(idx.len());
+    assert!(out.len() >= n + SLACK);
+    let (mut k, mut m) = (0, 0);
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: AVX2 was detected; the kernel reads r2/idx below n and writes out below
+        // m + 8 <= n + SLACK.
+        (k, m) = unsafe { below_avx2(&r2[..n], &idx[..n], bound, out) };
+    }
+    while k < n {
+        out[m] = idx[k];
+        m += (r2[k] < bound) as usize;
+        k += 1;
+    }
+    m
+}
+
+/// For each 8-bit mask, the lane order that moves the set lanes to the front.
+const PERMUTE: [[u32; 8]; 256] = {
+    let mut t = [[0u32; 8]; 256];
+    let mut mask = 0;
+    while mask < 256 {
+        let (mut lane, mut at) = (0, 0);
+        while lane < 8 {
+            if mask & (1 << lane) != 0 {
+                t[mask][at] = lane as u32;
+                at += 1;
+            }
+            lane += 1;
+        }
+        mask += 1;
+    }
+    t
+};
+
+/// Whole groups of 8; returns (candidates done, kept).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn below_avx2(r2: &[f64], idx: &[u32], bound: f64, out: &mut [u32]) -> (usize, usize) {
+    let b = _mm256_set1_pd(bound);
+    let (mut k, mut m) = (0, 0);
+    while k + 8 <= r2.len() {
+        let lo = _mm256_cmp_pd::<_CMP_LT_OQ>(_mm256_loadu_pd(r2.as_ptr().add(k)), b);
+        let hi = _mm256_cmp_pd::<_CMP_LT_OQ>(_mm256_loadu_pd(r2.as_ptr().add(k + 4)), b);
+        let mask = (_mm256_movemask_pd(lo) | (_mm256_movemask_pd(hi) << 4)) as usize;
+        let v = _mm256_loadu_si256(idx.as_ptr().add(k).cast());
+        let perm = _mm256_loadu_si256(PERMUTE[mask].as_ptr().cast());
+        _mm256_storeu_si256(
+            out.as_mut_ptr().add(m).cast(),
+            _mm256_permutevar8x32_epi32(v, perm),
+        );
+        m += mask.count_ones() as usize;
+        k += 8;
+    }
+    (k, m)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keeps_the_same_indices_in_order_as_a_filter() {
+        for n in [0, 1, 7, 8, 9, 64, 1001] {
+            let r2: Vec<f64> = (0..n).map(|k| ((k * 7919) % 101) as f64 / 50.0).collect();
+            let idx: Vec<u32> = (0..n as u32).map(|k| k * 3 + 1).collect();
+            let want: Vec<u32> = (0..n).filter(|&k| r2[k] < 1.0).map(|k| idx[k]).collect();
+            let mut out = vec![0; n + SLACK];
+            let m = below(&r2, &idx, 1.0, &mut out);
+            assert_eq!(&out[..m], &want[..], "n = {n}");
+        }
+        // NaN distances are never kept, on either path.
+        let mut out = vec![0; 8 + SLACK];
+        assert_eq!(below(&[f64::NAN; 8], &[1; 8], 1.0, &mut out), 0);
+    }
+}
