@@ -148,8 +148,8 @@ pub struct LaWork {
     id_hi: Vec<u32>,
     /// Fixed-point pair forces per entry.
     pub acc: Vec<[i64; 3]>,
-    /// One block's candidates (entry, entry, frame shift); only a prefix is valid.
-    cand: Vec<(u32, u32, [f64; 3])>,
+    /// One cell pair's candidates (entry, entry); only a prefix is valid.
+    cand: Vec<(u32, u32)>,
 }
 
 /// One copy offered to [`LaWork::fill`].
@@ -291,21 +291,22 @@ impl LaWork {
             ];
             *c = (self.start[k] as usize, self.start[k + 1] as usize, shift);
         }
-        // Pass 1, branch-free (the cut-off test is a coin flip for the branch predictor):
-        // every candidate is written, and the count advances only for those within rc.
-        let mut m = 0;
+        // Per cell pair, in `BLOCK_PAIRS` order: pass 1, branch-free (the cut-off test is a
+        // coin flip for the branch predictor), writes every candidate and advances the count
+        // only for those within rc; pass 2 records those.
         for &(a, b) in BLOCK_PAIRS.iter() {
             let (a0, a1, sa) = cells[a];
             let (b0, b1, sb) = cells[b];
-            let room = m + (a1 - a0) * (b1 - b0);
+            let room = (a1 - a0) * (b1 - b0);
             if self.cand.len() < room {
-                self.cand.resize(room.next_power_of_two(), (0, 0, [0.0; 3]));
+                self.cand.resize(room.next_power_of_two(), (0, 0));
             }
             // (x_i - x_j) + (s_a - s_b) per axis is exactly what the minimum image gives
             // for a pair within rc (its shift is +-L or 0, added once), so the cut-off test
             // agrees to the bit with every other rank's.
             let rel = [sa[0] - sb[0], sa[1] - sb[1], sa[2] - sb[2]];
             let x = &self.x[..];
+            let mut m = 0;
             for i in a0..a1 {
                 let xi = x[i];
                 let j0 = if a == b { i + 1 } else { b0 };
@@ -314,31 +315,31 @@ impl LaWork {
                     let d1 = (xi[1] - xj[1]) + rel[1];
                     let d2 = (xi[2] - xj[2]) + rel[2];
                     let r2 = d0 * d0 + d1 * d1 + d2 * d2;
-                    self.cand[m] = (i as u32, j as u32, rel);
+                    self.cand[m] = (i as u32, j as u32);
                     m += (r2 < rc2 && r2 > 0.0) as usize;
                 }
             }
-        }
-        // Pass 2, the few within rc: canonical orientation (lower id first), separation
-        // recomputed the same way, frozen-frozen pairs dropped.
-        let (x, id, inv_m) = (&self.x[..], &self.id[..], &self.inv_m[..]);
-        for &(i, j, rel) in &self.cand[..m] {
-            let (i, j) = (i as usize, j as usize);
-            let swap = id[i] > id[j];
-            let (lo, hi) = if swap { (j, i) } else { (i, j) };
-            if inv_m[lo] + inv_m[hi] == 0.0 {
-                continue;
+            // Pass 2: canonical orientation (lower id first), separation recomputed the
+            // same way, frozen-frozen pairs dropped.
+            let (id, inv_m) = (&self.id[..], &self.inv_m[..]);
+            for &(i, j) in &self.cand[..m] {
+                let (i, j) = (i as usize, j as usize);
+                let swap = id[i] > id[j];
+                let (lo, hi) = if swap { (j, i) } else { (i, j) };
+                if inv_m[lo] + inv_m[hi] == 0.0 {
+                    continue;
+                }
+                let sign = if swap { -1.0 } else { 1.0 };
+                let (xl, xh) = (x[lo], x[hi]);
+                let d = [
+                    (xl[0] - xh[0]) + sign * rel[0],
+                    (xl[1] - xh[1]) + sign * rel[1],
+                    (xl[2] - xh[2]) + sign * rel[2],
+                ];
+                self.pairs.push((lo as u32, hi as u32));
+                self.seps
+                    .push([d[0], d[1], d[2], d[0] * d[0] + d[1] * d[1] + d[2] * d[2]]);
             }
-            let sign = if swap { -1.0 } else { 1.0 };
-            let (xl, xh) = (x[lo], x[hi]);
-            let d = [
-                (xl[0] - xh[0]) + sign * rel[0],
-                (xl[1] - xh[1]) + sign * rel[1],
-                (xl[2] - xh[2]) + sign * rel[2],
-            ];
-            self.pairs.push((lo as u32, hi as u32));
-            self.seps
-                .push([d[0], d[1], d[2], d[0] * d[0] + d[1] * d[1] + d[2] * d[2]]);
         }
     }
 
