@@ -13,8 +13,8 @@
 # equilibrates 3 tau (2 tau for the DPD fluids, started at the Stokes estimate of U), then
 # stops at --target-error eps or after 1.3 times the predicted T.
 #
-# Writes OUT/fig2.csv, OUT/fig2.md and OUT/table3.md, and draws OUT/fig2.png when the
-# plotting environment can be set up.
+# Writes OUT/fig2.csv, OUT/fig2.md and OUT/table3.md, and draws OUT/fig2.png and
+# OUT/fig2-pe.png (Cs against Pe) when the plotting environment can be set up.
 #   scripts/fig2.sh                  # full sweep (about 75 min on 2 cores)
 #   scripts/fig2.sh --quick          # 400 steps per run: checks the pipeline
 #   FLUIDS="2 6" OUT=results/f2 scripts/fig2.sh      (NO_PLOTS=1: skip the PNG)
@@ -234,7 +234,7 @@ sorted="$(tail -n +2 "$csv" | sort -t, -k1,1n -k2,2g)"
 } > "$out/table3.md"
 cat "$out/fig2.md" "$out/table3.md"
 if [ "${NO_PLOTS:-0}" != 1 ] && bash scripts/plots.sh --out "$out" --fig2 "$csv" > /dev/null 2>&1; then
-    echo "fig2.sh: wrote $csv, $out/fig2.md, $out/table3.md and $out/fig2.png"
+    echo "fig2.sh: wrote $csv, $out/fig2.md, $out/table3.md, $out/fig2.png and $out/fig2-pe.png"
 else
     echo "fig2.sh: wrote $csv, $out/fig2.md and $out/table3.md (no plot: scripts/plots.sh could not run)"
 fi

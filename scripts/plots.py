@@ -233,6 +233,24 @@ def plot_fig2(path, args):
     ax.legend(fontsize=9, loc="upper left", bbox_to_anchor=(1.01, 1))  # outside: keeps the points clear
     ax.set_title(f"{path.name}: drag coefficient against Reynolds number")
     save(fig, args.out / "fig2.png")
+    if "pe" in rows[0]:
+        plot_fig2_pe(rows, column, path, args)
+
+
+def plot_fig2_pe(rows, column, path, args):
+    """Cs (Eq. 10) against the Peclet number Re Sc (Eq. 13): the departure from 6 follows Pe."""
+    fig, ax = new_axes(9.0)
+    for k, fluid in enumerate(sorted({int(r["fluid"]) for r in rows})):
+        sel = [r for r in rows if int(r["fluid"]) == fluid]
+        ax.errorbar(column(sel, "pe"), column(sel, "cs"), yerr=column(sel, "cs_err"),
+                    fmt="osD^v<>p*"[k % 9], ms=5, capsize=2, ls="none", label=f"fluid {fluid}")
+    ax.axhline(6, color="k", lw=1, label=r"Stokes (no slip), $C_s = 6$")
+    ax.set_xscale("log")
+    ax.set_xlabel("Pe = Re Sc (Eq. 13)")
+    ax.set_ylabel(r"$C_s = F_D / (\pi \mu R_{SE} U_\infty)$ (Eq. 10)")
+    ax.legend(fontsize=9, loc="upper left", bbox_to_anchor=(1.01, 1))
+    ax.set_title(f"{path.name}: drag coefficient against Peclet number")
+    save(fig, args.out / "fig2-pe.png")
 
 
 PLOTS = [("rdf", plot_rdf), ("msd", plot_msd), ("profile", plot_profile), ("history", plot_history)]
