@@ -159,12 +159,7 @@ every = 10
 drag = true
 streaming_velocity = true
 "#;
-    let path = write(&dir, "s.toml", scene);
-    let out = dir.join("s.h5");
-    let text = run_ok(
-        1,
-        &[path.to_str().unwrap(), "--output", out.to_str().unwrap()],
-    );
+    let (out, text) = run_scene_report(1, &dir, "s", scene);
     assert!(text.contains("stderr from the relaxation model"), "{text}");
     // stderr^2 = 2 (kT/M)(tau/T)[1 - (tau/T)(1 - exp(-T/tau))], M = 648, F = 648 f.
     let (u, se) = result(&out, "streaming_velocity");

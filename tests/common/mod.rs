@@ -144,16 +144,21 @@ pub fn expect_input_error(ranks: usize, args: &[&str], must_contain: &[&str]) {
 /// Writes `text` as a scene in `dir`, runs it quietly on `n` ranks into `<name>.h5` there,
 /// and returns the output path.
 pub fn run_scene(n: usize, dir: &Path, name: &str, text: &str) -> PathBuf {
+    scene_run(n, dir, name, text, true).0
+}
+
+/// `run_scene` with the run's printed report (start-up, results, history) as well.
+pub fn run_scene_report(n: usize, dir: &Path, name: &str, text: &str) -> (PathBuf, String) {
+    scene_run(n, dir, name, text, false)
+}
+
+fn scene_run(n: usize, dir: &Path, name: &str, text: &str, quiet: bool) -> (PathBuf, String) {
     let scene = write(dir, &format!("{name}.toml"), text);
     let out = dir.join(format!("{name}.h5"));
-    run_ok(
-        n,
-        &[
-            scene.to_str().unwrap(),
-            "--quiet",
-            "--output",
-            out.to_str().unwrap(),
-        ],
-    );
-    out
+    let mut args = vec![scene.to_str().unwrap(), "--output", out.to_str().unwrap()];
+    if quiet {
+        args.push("--quiet");
+    }
+    let report = run_ok(n, &args);
+    (out, report)
 }
