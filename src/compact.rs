@@ -18,7 +18,7 @@ pub fn below(r2: &[f64], idx: &[u32], bound: f64, out: &mut [u32]) -> usize {
     assert!(out.len() >= n + SLACK);
     let (mut k, mut m) = (0, 0);
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
+    if crate::cpu::vector().avx2 {
         // SAFETY: AVX2 was detected; the kernel reads r2/idx below n and writes out below
         // m + 8 <= n + SLACK.
         (k, m) = unsafe { below_avx2(&r2[..n], &idx[..n], bound, out) };

@@ -19,6 +19,11 @@ impl SimBox {
         }
     }
 
+    /// Half the side lengths, the minimum-image threshold.
+    pub fn half(&self) -> [f64; 3] {
+        self.half
+    }
+
     pub fn volume(&self) -> f64 {
         self.length[0] * self.length[1] * self.length[2]
     }

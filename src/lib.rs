@@ -6,6 +6,7 @@ pub mod checkpoint;
 pub mod comm;
 pub mod compact;
 pub mod config;
+pub mod cpu;
 pub mod domain;
 pub mod error;
 pub mod observe;

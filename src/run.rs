@@ -1049,6 +1049,7 @@ fn print_startup(scene: &Scene, e: &Engine, ob: &Observer, counts: &[f64], start
         e.skin()
     );
     println!("  particles per rank: {}", parts.join(" "));
+    println!("  vector kernels: {}", crate::cpu::describe());
 }
 
 /// Error against wall-clock time for each headline number (relative error where the mean is

@@ -7,3 +7,4 @@ pub mod integrator;
 pub mod lowe_andersen;
 pub mod pair;
 pub mod pair_loop;
+pub mod pair_simd;

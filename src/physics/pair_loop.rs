@@ -7,6 +7,7 @@
 //! particle i from j is `round(F_ij * 2^32)` and j gets exactly the negative.
 
 use super::pair::{PairBatch, PairForce};
+use super::pair_simd::{self, Geometry, Rows, SLACK};
 use crate::compact;
 use crate::domain::{Decomposition, SimBox};
 use crate::particles::Particles;
@@ -163,23 +164,24 @@ pub struct Overflow {
     pub value: f64,
 }
 
-/// Pairs gathered before a force batch runs (a power of two: indices are masked with
-/// `BATCH - 1`, which lets the compiler drop bounds checks; they never exceed it anyway).
+/// Pairs gathered before a force batch runs.
 const BATCH: usize = 1024;
-const MASK: usize = BATCH - 1;
 
 /// One batch of pairs within rc, structure of arrays.
 struct Batch {
-    bi: [u32; BATCH],
-    bj: [u32; BATCH],
-    d: [[f64; 3]; BATCH],
-    r2: [f64; BATCH],
+    bi: [u32; BATCH + SLACK],
+    bj: [u32; BATCH + SLACK],
+    dx: [f64; BATCH + SLACK],
+    dy: [f64; BATCH + SLACK],
+    dz: [f64; BATCH + SLACK],
+    r2: [f64; BATCH + SLACK],
     dd: [f64; BATCH],
     a: [f64; BATCH],
     lo: [u32; BATCH],
     hi: [u32; BATCH],
     out: [f64; BATCH],
     noise: [f64; BATCH],
+    q: [[i64; BATCH]; 3],
 }
 
 /// Reusable buffers of the pair loop (no allocation once warmed up).
@@ -190,29 +192,42 @@ pub struct PairScratch {
     ny: Vec<f64>,
     nz: Vec<f64>,
     nj: Vec<u32>,
-    // Partners within rc of one particle, and their separations.
-    cj: Vec<u32>,
-    cd: Vec<[f64; 3]>,
-    cr2: Vec<f64>,
     r2: Vec<f64>,
     hits: Vec<u32>,
     batch: Option<Box<Batch>>,
+}
+
+impl Batch {
+    /// The arrays stage A fills.
+    fn out_a(&mut self) -> pair_simd::Out<'_> {
+        pair_simd::Out {
+            i: &mut self.bi,
+            j: &mut self.bj,
+            dx: &mut self.dx,
+            dy: &mut self.dy,
+            dz: &mut self.dz,
+            r2: &mut self.r2,
+        }
+    }
 }
 
 impl PairScratch {
     fn batch(&mut self) -> Box<Batch> {
         self.batch.take().unwrap_or_else(|| {
             Box::new(Batch {
-                bi: [0; BATCH],
-                bj: [0; BATCH],
-                d: [[0.0; 3]; BATCH],
-                r2: [0.0; BATCH],
+                bi: [0; BATCH + SLACK],
+                bj: [0; BATCH + SLACK],
+                dx: [0.0; BATCH + SLACK],
+                dy: [0.0; BATCH + SLACK],
+                dz: [0.0; BATCH + SLACK],
+                r2: [0.0; BATCH + SLACK],
                 dd: [0.0; BATCH],
                 a: [0.0; BATCH],
                 lo: [0; BATCH],
                 hi: [0; BATCH],
                 out: [0.0; BATCH],
                 noise: [0.0; BATCH],
+                q: [[0; BATCH]; 3],
             })
         })
     }
@@ -255,6 +270,7 @@ impl NeighborList {
         self.row_end.resize(n, 0);
         self.j.clear();
         let loose = (r_list * (1.0 + 1e-9)).powi(2);
+        let simd = pair_simd::available();
         let (ncx_ext, ncy, ncz) = (cells.ncx_ext, cells.ncy, cells.ncz);
         let x = &p.x[..];
         for cx in 0..ncx_ext - 1 {
@@ -300,6 +316,29 @@ impl NeighborList {
                         push_cell(sc, cells.range((bcx * ncy + by) * ncz + bz), [sx, sy, sz]);
                     }
                     let na = a1 - a0;
+                    if simd {
+                        let start = self.j.len() as u32;
+                        // SAFETY: AVX-512F was detected; the buffers have one length.
+                        #[cfg(target_arch = "x86_64")]
+                        unsafe {
+                            pair_simd::cell_rows(
+                                &sc.nx,
+                                &sc.ny,
+                                &sc.nz,
+                                &sc.nj,
+                                na,
+                                a_owned,
+                                loose,
+                                &mut self.j,
+                                &mut self.row_end[a0..a1],
+                            )
+                        };
+                        self.row_begin[a0] = start;
+                        for i in a0 + 1..a1 {
+                            self.row_begin[i] = self.row_end[i - 1];
+                        }
+                        continue;
+                    }
                     let len = sc.nj.len();
                     if sc.r2.len() < len {
                         sc.r2.resize(len, 0.0);
@@ -338,9 +377,11 @@ impl NeighborList {
 /// `n_local`), walking the neighbour list. Returns the first out-of-range pair, if any (that
 /// pair is not added).
 ///
-/// Pairs within rc go into a batch (separation by the minimum-image rule, exact cut-off);
-/// the batch evaluates its forces in one loop, so the generator can be vectorised, and
-/// adds them in fixed point.
+/// Stage A fills a batch (structure of arrays) row by row with the partners within rc and
+/// their separations (minimum image, exact cut-off). Per batch, then: the species terms
+/// when there is more than one species, the velocity terms and ids, the evaluator on the
+/// whole batch (so the generator is vectorised), and the fixed-point sums. Stage A and the
+/// velocity terms run on AVX-512F when the CPU has it, with the same bits as the scalar code.
 #[inline(never)]
 #[allow(clippy::too_many_arguments)]
 pub fn accumulate<F: PairForce>(
@@ -354,82 +395,59 @@ pub fn accumulate<F: PairForce>(
     sc: &mut PairScratch,
 ) -> Option<Overflow> {
     let mut bt = sc.batch();
-    let rc2 = rc * rc;
     // A particle more than rc from every face has all its partners within rc inside the
     // box on its own side, so for them the plain difference is the minimum image, bit for
     // bit; a partner the plain difference puts within rc is then also truly there.
-    let margin = rc;
-    let margin = if bx.length.iter().all(|&l| margin < l / 2.0) {
-        margin
+    let margin = if bx.length.iter().all(|&l| rc < l / 2.0) {
+        rc
     } else {
         f64::INFINITY
     };
-    let (x, vt, id, sp) = (&p.x[..], &p.vt[..], &p.id[..], &p.species[..]);
-    let ns = tables.n_species;
-    // One species that interacts with itself: no table lookups.
-    let uniform_a = (ns == 1 && !tables.skip[0]).then_some(tables.a_ij[0]);
+    let g = Geometry {
+        rc2: rc * rc,
+        margin,
+        length: bx.length,
+        half: bx.half(),
+    };
+    let n = p.n_total();
+    let rows = Rows {
+        begin: &list.row_begin[..n],
+        end: &list.row_end[..n],
+        j: &list.j,
+    };
+    let simd = pair_simd::available() && n < (1 << 29);
     let mut overflow = None;
-    let mut m = 0usize;
-    for i in 0..p.n_total() {
-        let (b, e) = (list.row_begin[i] as usize, list.row_end[i] as usize);
-        if b == e {
-            continue;
-        }
-        if m + (e - b) > BATCH {
-            flush(force, &mut bt, m, p, acc, &mut overflow);
-            m = 0;
-        }
-        let (xi, vi, idi) = (x[i], vt[i], id[i]);
-        // Stage A: partners within rc and their separations, kept without a branch.
-        let row = &list.j[b..e];
-        if sc.cj.len() < row.len() {
-            sc.cj.resize(row.len(), 0);
-            sc.cd.resize(row.len(), [0.0; 3]);
-            sc.cr2.resize(row.len(), 0.0);
-        }
-        let (cj, cd, cr2) = (&mut sc.cj[..], &mut sc.cd[..], &mut sc.cr2[..]);
-        let interior = (0..3).all(|k| xi[k] > margin && xi[k] < bx.length[k] - margin);
-        let mc = if interior {
-            within(row, x, rc2, cj, cd, cr2, |xj| {
-                [xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2]]
-            })
+    let (mut i, mut m) = (0, 0);
+    while i < n {
+        (i, m) = if simd {
+            // SAFETY: AVX-512F was detected; list indices are below n < 2^29; the batch
+            // arrays have SLACK beyond BATCH.
+            #[cfg(target_arch = "x86_64")]
+            unsafe {
+                pair_simd::fill(&rows, &p.x, &g, i, m, BATCH, &mut bt.out_a())
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            fill(&rows, &p.x, &g, i, m, BATCH, &mut bt.out_a())
         } else {
-            within(row, x, rc2, cj, cd, cr2, |xj| bx.min_image(&xi, xj))
+            fill(&rows, &p.x, &g, i, m, BATCH, &mut bt.out_a())
         };
-        let (cj, cd, cr2) = (&cj[..], &cd[..], &cr2[..]);
-        // Stage B: the batch entries of those.
-        for c in 0..mc {
-            let j = cj[c] as usize;
-            let a = match uniform_a {
-                Some(a) => a,
-                None => {
-                    let t = sp[i] as usize * ns + sp[j] as usize;
-                    if tables.skip[t] {
-                        continue;
-                    }
-                    tables.a_ij[t]
-                }
-            };
-            if m == BATCH {
-                // Only a row longer than a batch (extreme densities) gets here.
-                flush(force, &mut bt, m, p, acc, &mut overflow);
+        if i == n {
+            break;
+        }
+        flush(force, &mut bt, m, tables, simd, p, acc, &mut overflow);
+        m = 0;
+        let (b, e) = (rows.begin[i] as usize, rows.end[i] as usize);
+        if e - b > BATCH {
+            // Only extreme densities give a row longer than a batch: it goes in pieces.
+            for piece in rows.j[b..e].chunks(BATCH) {
+                m = within(piece, &p.x, i, &g, 0, &mut bt.out_a());
+                flush(force, &mut bt, m, tables, simd, p, acc, &mut overflow);
                 m = 0;
             }
-            let (d, vj) = (cd[c], &vt[j]);
-            // d.dv is symmetric under i <-> j, like r2 and the noise key (min/max id).
-            let k = m & MASK;
-            bt.dd[k] = d[0] * (vi[0] - vj[0]) + d[1] * (vi[1] - vj[1]) + d[2] * (vi[2] - vj[2]);
-            bt.r2[k] = cr2[c];
-            bt.d[k] = d;
-            bt.bi[k] = i as u32;
-            bt.bj[k] = j as u32;
-            bt.a[k] = a;
-            bt.lo[k] = idi.min(id[j]);
-            bt.hi[k] = idi.max(id[j]);
-            m += 1;
+            i += 1;
         }
     }
-    flush(force, &mut bt, m, p, acc, &mut overflow);
+    flush(force, &mut bt, m, tables, simd, p, acc, &mut overflow);
     sc.batch = Some(bt);
     overflow
 }
@@ -447,41 +465,139 @@ fn periodic_shift(raw: i32, n: usize, l: f64) -> f64 {
     }
 }
 
-/// Keeps the partners of `row` closer than rc (separation by `sep`) in `cj`/`cd`/`cr2`,
-/// without a branch; returns how many.
+/// Stage A, scalar: [`pair_simd::fill`] with the same result.
+fn fill(
+    rows: &Rows,
+    x: &[[f64; 3]],
+    g: &Geometry,
+    mut i: usize,
+    mut m: usize,
+    cap: usize,
+    out: &mut pair_simd::Out,
+) -> (usize, usize) {
+    let n = rows.begin.len().min(rows.end.len());
+    while i < n {
+        let (b, e) = (rows.begin[i] as usize, rows.end[i] as usize);
+        if e - b > cap - m {
+            break;
+        }
+        m = within(&rows.j[b..e], x, i, g, m, out);
+        i += 1;
+    }
+    (i, m)
+}
+
+/// Appends the partners j of `row` with |d|^2 < rc2 to the batch at `m`, d = x_i - x_j,
+/// without a branch; returns the new fill.
 #[inline(always)]
 fn within(
     row: &[u32],
     x: &[[f64; 3]],
-    rc2: f64,
-    cj: &mut [u32],
-    cd: &mut [[f64; 3]],
-    cr2: &mut [f64],
-    sep: impl Fn(&[f64; 3]) -> [f64; 3],
+    i: usize,
+    g: &Geometry,
+    mut m: usize,
+    out: &mut pair_simd::Out,
 ) -> usize {
-    let mut mc = 0;
+    let xi = x[i];
+    let wrap = !g.interior(&xi);
     for &j in row {
-        let d = sep(&x[j as usize]);
+        let xj = &x[j as usize];
+        let mut d = [xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2]];
+        if wrap {
+            for k in 0..3 {
+                let up = (d[k] > g.half[k]) as u8 as f64;
+                let down = (d[k] < -g.half[k]) as u8 as f64;
+                d[k] = d[k] - up * g.length[k] + down * g.length[k];
+            }
+        }
         let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-        cj[mc] = j;
-        cd[mc] = d;
-        cr2[mc] = r2;
-        mc += (r2 < rc2) as usize;
+        // A slot is rewritten by the next entry unless this one is kept.
+        out.i[m] = i as u32;
+        out.j[m] = j;
+        out.dx[m] = d[0];
+        out.dy[m] = d[1];
+        out.dz[m] = d[2];
+        out.r2[m] = r2;
+        m += (r2 < g.rc2) as usize;
     }
-    mc
+    m
+}
+
+/// Species terms of the batch: a_ij from the table, and the pairs the table skips (frozen
+/// with frozen) squeezed out, order kept; returns the new fill.
+fn species_terms(tables: &PairTables, sp: &[u16], bt: &mut Batch, m: usize) -> usize {
+    let ns = tables.n_species;
+    let mut w = 0;
+    for k in 0..m {
+        let t = sp[bt.bi[k] as usize] as usize * ns + sp[bt.bj[k] as usize] as usize;
+        bt.bi[w] = bt.bi[k];
+        bt.bj[w] = bt.bj[k];
+        bt.dx[w] = bt.dx[k];
+        bt.dy[w] = bt.dy[k];
+        bt.dz[w] = bt.dz[k];
+        bt.r2[w] = bt.r2[k];
+        bt.a[w] = tables.a_ij[t];
+        w += !tables.skip[t] as usize;
+    }
+    w
+}
+
+/// Velocity terms of the batch entries from `k0` on: `dd = d . (v~_i - v~_j)` (symmetric
+/// under i <-> j, like r2 and the noise key) and the ids ordered.
+#[inline(always)]
+fn velocity_terms(bt: &mut Batch, k0: usize, m: usize, p: &Particles) {
+    let (vt, id) = (&p.vt[..], &p.id[..]);
+    for k in k0..m {
+        let (vi, vj) = (&vt[bt.bi[k] as usize], &vt[bt.bj[k] as usize]);
+        bt.dd[k] =
+            bt.dx[k] * (vi[0] - vj[0]) + bt.dy[k] * (vi[1] - vj[1]) + bt.dz[k] * (vi[2] - vj[2]);
+        let (a, b) = (id[bt.bi[k] as usize], id[bt.bj[k] as usize]);
+        bt.lo[k] = a.min(b);
+        bt.hi[k] = a.max(b);
+    }
 }
 
 /// Force evaluation and fixed-point accumulation of `m` batched pairs.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn flush<F: PairForce>(
     force: &F,
     bt: &mut Batch,
     m: usize,
+    tables: &PairTables,
+    simd: bool,
     p: &Particles,
     acc: &mut [[i64; 3]],
     overflow: &mut Option<Overflow>,
 ) {
-    let m = m.min(BATCH);
+    let mut m = m.min(BATCH);
+    if tables.n_species == 1 && !tables.skip[0] {
+        // One species that interacts with itself: no table lookups.
+        bt.a[..m].fill(tables.a_ij[0]);
+    } else {
+        m = species_terms(tables, &p.species, bt, m);
+    }
+    let done = if simd {
+        // SAFETY: AVX-512F was detected; batch indices are below n_total < 2^29.
+        #[cfg(target_arch = "x86_64")]
+        unsafe {
+            pair_simd::velocity_terms(
+                &bt.bi[..m],
+                &bt.bj[..m],
+                [&bt.dx[..m], &bt.dy[..m], &bt.dz[..m]],
+                &p.vt,
+                &p.id,
+                &mut bt.dd[..m],
+                &mut bt.lo[..m],
+                &mut bt.hi[..m],
+            )
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        0
+    } else {
+        0
+    };
+    velocity_terms(bt, done, m, p);
     let batch = PairBatch {
         r2: &bt.r2[..m],
         dr_dv: &bt.dd[..m],
@@ -490,21 +606,44 @@ fn flush<F: PairForce>(
         id_hi: &bt.hi[..m],
     };
     force.f_over_r_batch(&batch, &mut bt.noise[..m], &mut bt.out[..m]);
+    let exact = if simd {
+        let [qx, qy, qz] = &mut bt.q;
+        // SAFETY: AVX-512F was detected.
+        #[cfg(target_arch = "x86_64")]
+        unsafe {
+            pair_simd::fixed_forces(
+                &bt.out[..m],
+                [&bt.dx[..m], &bt.dy[..m], &bt.dz[..m]],
+                [&mut qx[..m], &mut qy[..m], &mut qz[..m]],
+                FORCE_SCALE,
+                ROUND_MAGIC,
+                FORCE_LIMIT,
+            )
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        0
+    } else {
+        0
+    };
     let n_local = p.n_local;
     // Batches run row by row, so i's share is summed in registers until i changes (integer
     // sums: the order does not matter).
     let (mut cur, mut si) = (usize::MAX, [0i64; 3]);
     for k in 0..m {
         let (i, j) = (bt.bi[k] as usize, bt.bj[k] as usize);
-        let q = match fixed_pair_force(bt.out[k], bt.d[k]) {
-            Ok(q) => q,
-            Err(worst) => {
-                overflow.get_or_insert(Overflow {
-                    id_a: p.id[i],
-                    id_b: p.id[j],
-                    value: worst,
-                });
-                continue;
+        let q = if k < exact {
+            [bt.q[0][k], bt.q[1][k], bt.q[2][k]]
+        } else {
+            match fixed_pair_force(bt.out[k], [bt.dx[k], bt.dy[k], bt.dz[k]]) {
+                Ok(q) => q,
+                Err(worst) => {
+                    overflow.get_or_insert(Overflow {
+                        id_a: p.id[i],
+                        id_b: p.id[j],
+                        value: worst,
+                    });
+                    continue;
+                }
             }
         };
         if i != cur {
@@ -554,5 +693,116 @@ mod tests {
             let want = (x * FORCE_SCALE).round_ties_even() as i64;
             assert_eq!(to_fixed(x), want, "x = {x}");
         }
+    }
+
+    /// A small generator for test data.
+    fn lcg(seed: u64) -> impl FnMut() -> f64 {
+        let mut s = seed;
+        move || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    #[test]
+    fn vector_stage_a_equals_scalar() {
+        if !pair_simd::available() {
+            return;
+        }
+        let l = [6.0, 5.0, 7.0];
+        let bx = SimBox::new(l);
+        let mut r = lcg(3);
+        let n = 400;
+        let x: Vec<[f64; 3]> = (0..n)
+            .map(|_| [r() * l[0], r() * l[1], r() * l[2]])
+            .collect();
+        // Rows of 0 to 40 partners, so whole and partial groups of eight both occur.
+        let (mut begin, mut end, mut j) = (vec![], vec![], vec![]);
+        for _ in 0..n {
+            begin.push(j.len() as u32);
+            for _ in 0..(r() * 41.0) as usize {
+                j.push((r() * n as f64) as u32);
+            }
+            end.push(j.len() as u32);
+        }
+        let rows = Rows {
+            begin: &begin,
+            end: &end,
+            j: &j,
+        };
+        let g = Geometry {
+            rc2: 2.0,
+            margin: 1.0,
+            length: l,
+            half: bx.half(),
+        };
+        let (mut a, mut b) = (
+            PairScratch::default().batch(),
+            PairScratch::default().batch(),
+        );
+        let (mut ia, mut ib, mut rounds) = (0, 0, 0);
+        while ia < n {
+            let (na, ma) = fill(&rows, &x, &g, ia, 0, 48, &mut a.out_a());
+            // SAFETY: AVX-512F is available; indices are below n.
+            let (nb, mb) = unsafe { pair_simd::fill(&rows, &x, &g, ib, 0, 48, &mut b.out_a()) };
+            assert_eq!((na, ma), (nb, mb));
+            assert!(ma > 0);
+            assert_eq!(a.bi[..ma], b.bi[..ma]);
+            assert_eq!(a.bj[..ma], b.bj[..ma]);
+            for (u, v) in [
+                (&a.dx, &b.dx),
+                (&a.dy, &b.dy),
+                (&a.dz, &b.dz),
+                (&a.r2, &b.r2),
+            ] {
+                let bits = |w: &[f64]| w[..ma].iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&u[..]), bits(&v[..]));
+            }
+            (ia, ib, rounds) = (na, nb, rounds + 1);
+        }
+        assert!(rounds > 3, "the batch filled {rounds} times");
+    }
+
+    #[test]
+    fn vector_fixed_point_equals_scalar_and_stops_before_overflow() {
+        if !pair_simd::available() {
+            return;
+        }
+        let mut r = lcg(9);
+        let m = 64;
+        let mut s: Vec<f64> = (0..m).map(|_| (r() - 0.5) * 400.0).collect();
+        let d: Vec<Vec<f64>> = (0..3)
+            .map(|_| (0..m).map(|_| r() - 0.5).collect())
+            .collect();
+        let mut q = vec![vec![0i64; m]; 3];
+        let run = |s: &[f64], q: &mut Vec<Vec<i64>>| {
+            let [qx, qy, qz] = &mut q[..] else {
+                unreachable!()
+            };
+            // SAFETY: AVX-512F is available.
+            unsafe {
+                pair_simd::fixed_forces(
+                    s,
+                    [&d[0], &d[1], &d[2]],
+                    [qx, qy, qz],
+                    FORCE_SCALE,
+                    ROUND_MAGIC,
+                    FORCE_LIMIT,
+                )
+            }
+        };
+        assert_eq!(run(&s, &mut q), m);
+        for k in 0..m {
+            let want = fixed_pair_force(s[k], [d[0][k], d[1][k], d[2][k]]).unwrap();
+            assert_eq!([q[0][k], q[1][k], q[2][k]], want);
+        }
+        // A pair out of range, or not finite, ends the vector prefix at its group.
+        s[21] = 1e9;
+        assert_eq!(run(&s, &mut q), 16);
+        s[21] = 1.0;
+        s[50] = f64::NAN;
+        assert_eq!(run(&s, &mut q), 48);
     }
 }

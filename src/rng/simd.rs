@@ -12,7 +12,7 @@ use std::arch::x86_64::*;
 
 use super::{PHILOX_M0, PHILOX_M1, PHILOX_W0, PHILOX_W1};
 
-/// The vector unit a batch may use, detected once per call (a cached atomic load).
+/// The vector unit a batch may use ([`crate::cpu::vector`], a cached load).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Level {
     Scalar,
@@ -21,16 +21,14 @@ pub enum Level {
 }
 
 pub fn detect() -> Level {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx512f") {
-            return Level::Avx512;
-        }
-        if std::is_x86_feature_detected!("avx2") {
-            return Level::Avx2;
-        }
+    let v = crate::cpu::vector();
+    if v.avx512 {
+        Level::Avx512
+    } else if v.avx2 {
+        Level::Avx2
+    } else {
+        Level::Scalar
     }
-    Level::Scalar
 }
 
 /// The ten round keys: key + r (W0, W1), r = 0..9.

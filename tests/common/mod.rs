@@ -35,6 +35,11 @@ fn mpi_env(c: &mut Command) {
 
 /// Runs `dpd-par ARGS` on `n` ranks; n = 1 runs the binary directly (no mpirun).
 pub fn run(n: usize, args: &[&str]) -> Output {
+    run_env(n, args, &[])
+}
+
+/// [`run`] with extra environment variables (mpirun passes the environment on).
+pub fn run_env(n: usize, args: &[&str], env: &[(&str, &str)]) -> Output {
     let mut c = if n == 1 {
         Command::new(bin())
     } else {
@@ -51,6 +56,7 @@ pub fn run(n: usize, args: &[&str]) -> Output {
         c
     };
     mpi_env(&mut c);
+    c.envs(env.iter().copied());
     c.args(args);
     c.output().expect("cannot start dpd-par")
 }

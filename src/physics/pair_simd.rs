@@ -1,0 +1,307 @@
+//! AVX-512F kernels for the two gather stages of the pair loop, eight list entries (or
+//! pairs) per instruction. Each is bit for bit the scalar code in [`super::pair_loop`]: the
+//! same subtractions, products and sums in the same order, then compares, so the batch holds
+//! the same pairs with the same numbers whichever runs (`tests` below check it).
+
+#[cfg(target_arch = "x86_64")]
+use std::arch::x86_64::*;
+
+/// True when the kernels may run ([`crate::cpu::vector`]).
+pub fn available() -> bool {
+    crate::cpu::vector().avx512
+}
+
+/// The neighbour list's rows: partners `j[begin[i]..end[i]]` of particle i.
+pub struct Rows<'a> {
+    pub begin: &'a [u32],
+    pub end: &'a [u32],
+    pub j: &'a [u32],
+}
+
+/// The batch arrays stage A fills: pair (i, j), d = x_i - x_j and |d|^2. Each is
+/// [`SLACK`] longer than the batch capacity.
+pub struct Out<'a> {
+    pub i: &'a mut [u32],
+    pub j: &'a mut [u32],
+    pub dx: &'a mut [f64],
+    pub dy: &'a mut [f64],
+    pub dz: &'a mut [f64],
+    pub r2: &'a mut [f64],
+}
+
+/// Slots the batch arrays need beyond the capacity: the vector path stores groups of 8.
+pub const SLACK: usize = 8;
+
+/// Cut-off and box for stage A. A particle more than `margin` from every face uses plain
+/// differences, others the minimum image ([`crate::domain::SimBox::min_image`]'s rule).
+pub struct Geometry {
+    pub rc2: f64,
+    pub margin: f64,
+    pub length: [f64; 3],
+    pub half: [f64; 3],
+}
+
+impl Geometry {
+    #[inline(always)]
+    pub fn interior(&self, x: &[f64; 3]) -> bool {
+        (0..3).all(|k| x[k] > self.margin && x[k] < self.length[k] - self.margin)
+    }
+}
+
+/// Stage A over whole rows, from row `i` and batch fill `m` on, while the next row fits
+/// in `cap - m`: appends the partners j with |d|^2 < rc2 of each row, in row order. Returns
+/// the next row and the new fill.
+///
+/// # Safety
+/// The CPU must have AVX-512F; every list index must be below `x.len()` < 2^31 / 3; the
+/// `out` arrays must be at least `cap + SLACK` long.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,popcnt")]
+pub unsafe fn fill(
+    rows: &Rows,
+    x: &[[f64; 3]],
+    g: &Geometry,
+    mut i: usize,
+    mut m: usize,
+    cap: usize,
+    out: &mut Out,
+) -> (usize, usize) {
+    let len = out.i.len().min(out.j.len()).min(out.dx.len());
+    let len = len.min(out.dy.len()).min(out.dz.len()).min(out.r2.len());
+    assert!(len >= cap + SLACK && m <= cap);
+    let n = rows.begin.len().min(rows.end.len());
+    assert!(n <= x.len());
+    let base = x.as_ptr() as *const f64;
+    let rc2 = _mm512_set1_pd(g.rc2);
+    let half = g.half.map(|h| _mm512_set1_pd(h));
+    let neg_half = g.half.map(|h| _mm512_set1_pd(-h));
+    let length = g.length.map(|l| _mm512_set1_pd(l));
+    while i < n {
+        let (b, e) = (rows.begin[i] as usize, rows.end[i] as usize);
+        let row = &rows.j[b..e];
+        if row.len() > cap - m {
+            break;
+        }
+        let xi = x[i];
+        let wrap = !g.interior(&xi);
+        let xv = xi.map(|c| _mm512_set1_pd(c));
+        let iv = _mm256_set1_epi32(i as i32);
+        let mut k = 0;
+        while k < row.len() {
+            let left = row.len() - k;
+            let lanes = if left >= 8 { 0xff } else { (1u8 << left) - 1 };
+            // A masked load (no read past the row); missing lanes get index 0, masked off.
+            let jv = _mm512_castsi512_si256(_mm512_maskz_loadu_epi32(
+                lanes as __mmask16,
+                row.as_ptr().add(k) as *const i32,
+            ));
+            let at = _mm256_add_epi32(_mm256_slli_epi32::<1>(jv), jv);
+            let mut d = [0usize, 1, 2]
+                .map(|c| _mm512_sub_pd(xv[c], _mm512_i32gather_pd::<8>(at, base.add(c))));
+            if wrap {
+                for c in 0..3 {
+                    let up = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(d[c], half[c]);
+                    let down = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(d[c], neg_half[c]);
+                    d[c] = _mm512_add_pd(
+                        _mm512_sub_pd(d[c], _mm512_maskz_mov_pd(up, length[c])),
+                        _mm512_maskz_mov_pd(down, length[c]),
+                    );
+                }
+            }
+            let r2 = _mm512_add_pd(
+                _mm512_add_pd(_mm512_mul_pd(d[0], d[0]), _mm512_mul_pd(d[1], d[1])),
+                _mm512_mul_pd(d[2], d[2]),
+            );
+            let hit = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(lanes, r2, rc2);
+            // Compressed in registers, stored whole: the slack takes the spill-over.
+            let j16 = _mm512_maskz_compress_epi32(hit as __mmask16, _mm512_castsi256_si512(jv));
+            _mm256_storeu_si256(
+                out.j.as_mut_ptr().add(m) as *mut __m256i,
+                _mm512_castsi512_si256(j16),
+            );
+            _mm256_storeu_si256(out.i.as_mut_ptr().add(m) as *mut __m256i, iv);
+            let put = |o: &mut [f64], v: __m512d| {
+                _mm512_storeu_pd(o.as_mut_ptr().add(m), _mm512_maskz_compress_pd(hit, v))
+            };
+            put(out.dx, d[0]);
+            put(out.dy, d[1]);
+            put(out.dz, d[2]);
+            put(out.r2, r2);
+            m += hit.count_ones() as usize;
+            k += 8;
+        }
+        i += 1;
+    }
+    (i, m)
+}
+
+/// The velocity terms of batched pairs: `dd = d . (v~_i - v~_j)` and the ids ordered
+/// (`lo`, `hi`), for the longest prefix of whole groups of eight; returns its length (the
+/// caller does the rest).
+///
+/// # Safety
+/// The CPU must have AVX-512F; every `bi`/`bj` must be below `vt.len()` and `id.len()`, and
+/// those below 2^31 / 3.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,popcnt")]
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn velocity_terms(
+    bi: &[u32],
+    bj: &[u32],
+    d: [&[f64]; 3],
+    vt: &[[f64; 3]],
+    id: &[u32],
+    dd: &mut [f64],
+    lo: &mut [u32],
+    hi: &mut [u32],
+) -> usize {
+    let n = bi
+        .len()
+        .min(bj.len())
+        .min(dd.len())
+        .min(lo.len())
+        .min(hi.len());
+    let n = n.min(d[0].len()).min(d[1].len()).min(d[2].len()) / 8 * 8;
+    let base = vt.as_ptr() as *const f64;
+    let ids = id.as_ptr() as *const i32;
+    let mut k = 0;
+    while k < n {
+        let iv = _mm256_loadu_si256(bi.as_ptr().add(k) as *const __m256i);
+        let jv = _mm256_loadu_si256(bj.as_ptr().add(k) as *const __m256i);
+        let (ia, ja) = (
+            _mm256_add_epi32(_mm256_slli_epi32::<1>(iv), iv),
+            _mm256_add_epi32(_mm256_slli_epi32::<1>(jv), jv),
+        );
+        let dv = [0usize, 1, 2].map(|c| {
+            _mm512_sub_pd(
+                _mm512_i32gather_pd::<8>(ia, base.add(c)),
+                _mm512_i32gather_pd::<8>(ja, base.add(c)),
+            )
+        });
+        let dc = [0usize, 1, 2].map(|c| _mm512_loadu_pd(d[c].as_ptr().add(k)));
+        let s = _mm512_add_pd(
+            _mm512_add_pd(_mm512_mul_pd(dc[0], dv[0]), _mm512_mul_pd(dc[1], dv[1])),
+            _mm512_mul_pd(dc[2], dv[2]),
+        );
+        _mm512_storeu_pd(dd.as_mut_ptr().add(k), s);
+        let idi = _mm256_i32gather_epi32::<4>(ids, iv);
+        let idj = _mm256_i32gather_epi32::<4>(ids, jv);
+        _mm256_storeu_si256(
+            lo.as_mut_ptr().add(k) as *mut __m256i,
+            _mm256_min_epu32(idi, idj),
+        );
+        _mm256_storeu_si256(
+            hi.as_mut_ptr().add(k) as *mut __m256i,
+            _mm256_max_epu32(idi, idj),
+        );
+        k += 8;
+    }
+    n
+}
+
+/// One cell of the neighbour-list build. The buffer (`nx`, `ny`, `nz`, `nj`) holds the
+/// cell's own `na` members first, then those of its half shell, shifted into its frame.
+/// For each own member ia, appends to `out` the buffer indices `nj[k]` with |x_ia -
+/// x_k|^2 < bound, k from ia + 1 (or from na when `own_pairs` is false), in order, and
+/// sets `row_end[ia]` to the new length of `out`. The scalar build gives the same list.
+///
+/// # Safety
+/// The CPU must have AVX-512F; the four buffers must have the same length, at least na.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,popcnt")]
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn cell_rows(
+    nx: &[f64],
+    ny: &[f64],
+    nz: &[f64],
+    nj: &[u32],
+    na: usize,
+    own_pairs: bool,
+    bound: f64,
+    out: &mut Vec<u32>,
+    row_end: &mut [u32],
+) {
+    let len = nj.len();
+    assert!(nx.len() == len && ny.len() == len && nz.len() == len && na <= len);
+    assert!(row_end.len() >= na);
+    // Whole groups of 16 are stored: room for every candidate plus one group.
+    out.reserve(na * len + 16);
+    let dst = out.as_mut_ptr();
+    let mut w = out.len();
+    let bound = _mm512_set1_pd(bound);
+    for ia in 0..na {
+        let (xi, yi, zi) = (
+            _mm512_set1_pd(nx[ia]),
+            _mm512_set1_pd(ny[ia]),
+            _mm512_set1_pd(nz[ia]),
+        );
+        let mut k = if own_pairs { ia + 1 } else { na };
+        while k < len {
+            let left = len - k;
+            let lanes: u8 = if left >= 8 { 0xff } else { (1u8 << left) - 1 };
+            let load = |b: &[f64]| _mm512_maskz_loadu_pd(lanes, b.as_ptr().add(k));
+            let (dx, dy, dz) = (
+                _mm512_sub_pd(xi, load(nx)),
+                _mm512_sub_pd(yi, load(ny)),
+                _mm512_sub_pd(zi, load(nz)),
+            );
+            let r2 = _mm512_add_pd(
+                _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)),
+                _mm512_mul_pd(dz, dz),
+            );
+            let hit = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(lanes, r2, bound);
+            let j = _mm512_maskz_loadu_epi32(lanes as __mmask16, nj.as_ptr().add(k) as *const i32);
+            let j = _mm512_maskz_compress_epi32(hit as __mmask16, j);
+            _mm256_storeu_si256(dst.add(w) as *mut __m256i, _mm512_castsi512_si256(j));
+            w += hit.count_ones() as usize;
+            k += 8;
+        }
+        row_end[ia] = w as u32;
+    }
+    // SAFETY: slots below w were written above (capacity reserved), each a u32.
+    out.set_len(w);
+}
+
+/// Fixed-point pair forces `q = round(s d 2^32)` per component
+/// ([`super::pair_loop::fixed_pair_force`]), for the longest prefix of whole groups of
+/// eight whose components are all below `limit` in magnitude; returns its length (the
+/// caller does the rest, and reports what is out of range).
+///
+/// # Safety
+/// The CPU must have AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,popcnt")]
+pub unsafe fn fixed_forces(
+    s: &[f64],
+    d: [&[f64]; 3],
+    q: [&mut [i64]; 3],
+    scale: f64,
+    magic: f64,
+    limit: f64,
+) -> usize {
+    let n = s.len().min(d[0].len()).min(d[1].len()).min(d[2].len());
+    let n = n.min(q[0].len()).min(q[1].len()).min(q[2].len()) / 8 * 8;
+    let (scale, magic_f) = (_mm512_set1_pd(scale), _mm512_set1_pd(magic));
+    let magic_i = _mm512_set1_epi64(magic.to_bits() as i64);
+    let limit = _mm512_set1_pd(limit);
+    let mut k = 0;
+    while k < n {
+        let sv = _mm512_loadu_pd(s.as_ptr().add(k));
+        let f = [0usize, 1, 2].map(|c| _mm512_mul_pd(sv, _mm512_loadu_pd(d[c].as_ptr().add(k))));
+        let ok = f.iter().fold(0xffu8, |m, &v| {
+            m & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(_mm512_abs_pd(v), limit)
+        });
+        if ok != 0xff {
+            break;
+        }
+        for c in 0..3 {
+            let t = _mm512_add_pd(_mm512_mul_pd(f[c], scale), magic_f);
+            _mm512_storeu_si512(
+                q[c].as_mut_ptr().add(k) as *mut __m512i,
+                _mm512_sub_epi64(_mm512_castpd_si512(t), magic_i),
+            );
+        }
+        k += 8;
+    }
+    k
+}
