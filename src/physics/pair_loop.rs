@@ -241,6 +241,7 @@ pub struct NeighborList {
     pub skin: f64,
     row_begin: Vec<u32>,
     row_end: Vec<u32>,
+    /// The rows, then [`SLACK`] entries of padding.
     j: Vec<u32>,
 }
 
@@ -317,6 +318,11 @@ impl NeighborList {
                     }
                     let na = a1 - a0;
                     if simd {
+                        let len = sc.nj.len();
+                        sc.nx.extend([0.0; SLACK]);
+                        sc.ny.extend([0.0; SLACK]);
+                        sc.nz.extend([0.0; SLACK]);
+                        sc.nj.extend([0; SLACK]);
                         let start = self.j.len() as u32;
                         // SAFETY: AVX-512F was detected; the buffers have one length.
                         #[cfg(target_arch = "x86_64")]
@@ -326,6 +332,7 @@ impl NeighborList {
                                 &sc.ny,
                                 &sc.nz,
                                 &sc.nj,
+                                len,
                                 na,
                                 a_owned,
                                 loose,
@@ -370,6 +377,8 @@ impl NeighborList {
                 }
             }
         }
+        // Padding, so the force pass may load whole groups of 8 past a row's end.
+        self.j.extend([0; SLACK]);
     }
 }
 
@@ -727,6 +736,7 @@ mod tests {
             }
             end.push(j.len() as u32);
         }
+        j.extend([0; SLACK]);
         let rows = Rows {
             begin: &begin,
             end: &end,

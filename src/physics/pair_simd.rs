@@ -52,6 +52,8 @@ impl Geometry {
 /// in `cap - m`: appends the partners j with |d|^2 < rc2 of each row, in row order. Returns
 /// the next row and the new fill.
 ///
+/// `rows.j` must reach [`SLACK`] beyond every row (whole groups of 8 are loaded).
+///
 /// # Safety
 /// The CPU must have AVX-512F; every list index must be below `x.len()` < 2^31 / 3; the
 /// `out` arrays must be at least `cap + SLACK` long.
@@ -82,6 +84,7 @@ pub unsafe fn fill(
         if row.len() > cap - m {
             break;
         }
+        assert!(rows.j.len() >= e + SLACK);
         let xi = x[i];
         let wrap = !g.interior(&xi);
         let xv = xi.map(|c| _mm512_set1_pd(c));
@@ -90,10 +93,13 @@ pub unsafe fn fill(
         while k < row.len() {
             let left = row.len() - k;
             let lanes = if left >= 8 { 0xff } else { (1u8 << left) - 1 };
-            // A masked load (no read past the row); missing lanes get index 0, masked off.
-            let jv = _mm512_castsi512_si256(_mm512_maskz_loadu_epi32(
+            // A whole load (a masked one that reaches past the row is several times slower
+            // here), then index 0 in the lanes past the row, which the mask drops.
+            let jv = _mm512_castsi512_si256(_mm512_maskz_mov_epi32(
                 lanes as __mmask16,
-                row.as_ptr().add(k) as *const i32,
+                _mm512_castsi256_si512(_mm256_loadu_si256(
+                    rows.j.as_ptr().add(b + k) as *const __m256i
+                )),
             ));
             let at = _mm256_add_epi32(_mm256_slli_epi32::<1>(jv), jv);
             let mut d = [0usize, 1, 2]
@@ -200,7 +206,8 @@ pub unsafe fn velocity_terms(
 }
 
 /// One cell of the neighbour-list build. The buffer (`nx`, `ny`, `nz`, `nj`) holds the
-/// cell's own `na` members first, then those of its half shell, shifted into its frame.
+/// cell's own `na` members first, then those of its half shell, shifted into its frame,
+/// `len` in all, followed by [`SLACK`] entries of padding (whole groups of 8 are loaded).
 /// For each own member ia, appends to `out` the buffer indices `nj[k]` with |x_ia -
 /// x_k|^2 < bound, k from ia + 1 (or from na when `own_pairs` is false), in order, and
 /// sets `row_end[ia]` to the new length of `out`. The scalar build gives the same list.
@@ -215,14 +222,16 @@ pub unsafe fn cell_rows(
     ny: &[f64],
     nz: &[f64],
     nj: &[u32],
+    len: usize,
     na: usize,
     own_pairs: bool,
     bound: f64,
     out: &mut Vec<u32>,
     row_end: &mut [u32],
 ) {
-    let len = nj.len();
-    assert!(nx.len() == len && ny.len() == len && nz.len() == len && na <= len);
+    let padded = len + SLACK;
+    assert!(nx.len() >= padded && ny.len() >= padded && nz.len() >= padded);
+    assert!(nj.len() >= padded && na <= len);
     assert!(row_end.len() >= na);
     // Whole groups of 16 are stored: room for every candidate plus one group.
     out.reserve(na * len + 16);
@@ -239,7 +248,7 @@ pub unsafe fn cell_rows(
         while k < len {
             let left = len - k;
             let lanes: u8 = if left >= 8 { 0xff } else { (1u8 << left) - 1 };
-            let load = |b: &[f64]| _mm512_maskz_loadu_pd(lanes, b.as_ptr().add(k));
+            let load = |b: &[f64]| _mm512_loadu_pd(b.as_ptr().add(k));
             let (dx, dy, dz) = (
                 _mm512_sub_pd(xi, load(nx)),
                 _mm512_sub_pd(yi, load(ny)),
@@ -250,7 +259,8 @@ pub unsafe fn cell_rows(
                 _mm512_mul_pd(dz, dz),
             );
             let hit = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(lanes, r2, bound);
-            let j = _mm512_maskz_loadu_epi32(lanes as __mmask16, nj.as_ptr().add(k) as *const i32);
+            let j =
+                _mm512_castsi256_si512(_mm256_loadu_si256(nj.as_ptr().add(k) as *const __m256i));
             let j = _mm512_maskz_compress_epi32(hit as __mmask16, j);
             _mm256_storeu_si256(dst.add(w) as *mut __m256i, _mm512_castsi512_si256(j));
             w += hit.count_ones() as usize;
