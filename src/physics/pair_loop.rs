@@ -7,7 +7,7 @@
 //! particle i from j is `round(F_ij * 2^32)` and j gets exactly the negative.
 
 use super::pair::{PairBatch, PairForce};
-use super::pair_simd::{self, Geometry, Rows, SLACK};
+use super::pair_simd::{self, Entries, Geometry, SLACK};
 use crate::compact;
 use crate::domain::{Decomposition, SimBox};
 use crate::particles::Particles;
@@ -243,9 +243,16 @@ pub struct NeighborList {
     row_end: Vec<u32>,
     /// The rows, then [`SLACK`] entries of padding.
     j: Vec<u32>,
+    /// The particle each entry of `j` belongs to, padded the same way.
+    i: Vec<u32>,
 }
 
 impl NeighborList {
+    /// Number of entries (pairs within rc + skin at the build).
+    pub fn entries(&self) -> usize {
+        self.j.len().saturating_sub(SLACK)
+    }
+
     /// Builds the list from the cell list (cells at least `r_list` wide).
     ///
     /// Per cell, the members of the cell and its half shell are copied into one contiguous
@@ -377,7 +384,12 @@ impl NeighborList {
                 }
             }
         }
-        // Padding, so the force pass may load whole groups of 8 past a row's end.
+        // Padding, so the force pass may load whole groups of 8 past the last entry.
+        self.i.clear();
+        self.i.resize(self.j.len() + SLACK, 0);
+        for r in 0..n {
+            self.i[self.row_begin[r] as usize..self.row_end[r] as usize].fill(r as u32);
+        }
         self.j.extend([0; SLACK]);
     }
 }
@@ -386,11 +398,12 @@ impl NeighborList {
 /// `n_local`), walking the neighbour list. Returns the first out-of-range pair, if any (that
 /// pair is not added).
 ///
-/// Stage A fills a batch (structure of arrays) row by row with the partners within rc and
-/// their separations (minimum image, exact cut-off). Per batch, then: the species terms
-/// when there is more than one species, the velocity terms and ids, the evaluator on the
-/// whole batch (so the generator is vectorised), and the fixed-point sums. Stage A and the
-/// velocity terms run on AVX-512F when the CPU has it, with the same bits as the scalar code.
+/// Stage A fills a batch (structure of arrays) from the list entries in order with the
+/// pairs within rc and their separations (minimum image, exact cut-off). Per batch, then:
+/// the species terms when there is more than one species, the velocity terms and ids, the
+/// evaluator on the whole batch (so the generator is vectorised), and the fixed-point
+/// sums. Stage A and the velocity terms run on AVX-512F when the CPU has it, with the same
+/// bits as the scalar code.
 #[inline(never)]
 #[allow(clippy::too_many_arguments)]
 pub fn accumulate<F: PairForce>(
@@ -404,57 +417,36 @@ pub fn accumulate<F: PairForce>(
     sc: &mut PairScratch,
 ) -> Option<Overflow> {
     let mut bt = sc.batch();
-    // A particle more than rc from every face has all its partners within rc inside the
-    // box on its own side, so for them the plain difference is the minimum image, bit for
-    // bit; a partner the plain difference puts within rc is then also truly there.
-    let margin = if bx.length.iter().all(|&l| rc < l / 2.0) {
-        rc
-    } else {
-        f64::INFINITY
-    };
     let g = Geometry {
         rc2: rc * rc,
-        margin,
         length: bx.length,
         half: bx.half(),
     };
-    let n = p.n_total();
-    let rows = Rows {
-        begin: &list.row_begin[..n],
-        end: &list.row_end[..n],
+    let e = Entries {
+        i: &list.i,
         j: &list.j,
     };
-    let simd = pair_simd::available() && n < (1 << 29);
+    let end = list.entries();
+    let simd = pair_simd::available() && p.n_total() < (1 << 29);
     let mut overflow = None;
-    let (mut i, mut m) = (0, 0);
-    while i < n {
-        (i, m) = if simd {
-            // SAFETY: AVX-512F was detected; list indices are below n < 2^29; the batch
-            // arrays have SLACK beyond BATCH.
+    let (mut k, mut m) = (0, 0);
+    loop {
+        (k, m) = if simd {
+            // SAFETY: AVX-512F was detected; list indices are below n_total < 2^29.
             #[cfg(target_arch = "x86_64")]
             unsafe {
-                pair_simd::fill(&rows, &p.x, &g, i, m, BATCH, &mut bt.out_a())
+                pair_simd::fill(&e, &p.x, &g, k, end, m, BATCH, &mut bt.out_a())
             }
             #[cfg(not(target_arch = "x86_64"))]
-            fill(&rows, &p.x, &g, i, m, BATCH, &mut bt.out_a())
+            fill(&e, &p.x, &g, k, end, m, BATCH, &mut bt.out_a())
         } else {
-            fill(&rows, &p.x, &g, i, m, BATCH, &mut bt.out_a())
+            fill(&e, &p.x, &g, k, end, m, BATCH, &mut bt.out_a())
         };
-        if i == n {
+        if k == end {
             break;
         }
         flush(force, &mut bt, m, tables, simd, p, acc, &mut overflow);
         m = 0;
-        let (b, e) = (rows.begin[i] as usize, rows.end[i] as usize);
-        if e - b > BATCH {
-            // Only extreme densities give a row longer than a batch: it goes in pieces.
-            for piece in rows.j[b..e].chunks(BATCH) {
-                m = within(piece, &p.x, i, &g, 0, &mut bt.out_a());
-                flush(force, &mut bt, m, tables, simd, p, acc, &mut overflow);
-                m = 0;
-            }
-            i += 1;
-        }
     }
     flush(force, &mut bt, m, tables, simd, p, acc, &mut overflow);
     sc.batch = Some(bt);
@@ -474,62 +466,39 @@ fn periodic_shift(raw: i32, n: usize, l: f64) -> f64 {
     }
 }
 
-/// Stage A, scalar: [`pair_simd::fill`] with the same result.
+/// Stage A, scalar: [`pair_simd::fill`] with the same result (branch-free; a slot is
+/// rewritten by the next entry unless this one is kept).
+#[allow(clippy::too_many_arguments)]
 fn fill(
-    rows: &Rows,
+    e: &Entries,
     x: &[[f64; 3]],
     g: &Geometry,
-    mut i: usize,
+    mut k: usize,
+    end: usize,
     mut m: usize,
     cap: usize,
     out: &mut pair_simd::Out,
 ) -> (usize, usize) {
-    let n = rows.begin.len().min(rows.end.len());
-    while i < n {
-        let (b, e) = (rows.begin[i] as usize, rows.end[i] as usize);
-        if e - b > cap - m {
-            break;
-        }
-        m = within(&rows.j[b..e], x, i, g, m, out);
-        i += 1;
-    }
-    (i, m)
-}
-
-/// Appends the partners j of `row` with |d|^2 < rc2 to the batch at `m`, d = x_i - x_j,
-/// without a branch; returns the new fill.
-#[inline(always)]
-fn within(
-    row: &[u32],
-    x: &[[f64; 3]],
-    i: usize,
-    g: &Geometry,
-    mut m: usize,
-    out: &mut pair_simd::Out,
-) -> usize {
-    let xi = x[i];
-    let wrap = !g.interior(&xi);
-    for &j in row {
-        let xj = &x[j as usize];
+    while k < end && m < cap {
+        let (i, j) = (e.i[k], e.j[k]);
+        let (xi, xj) = (&x[i as usize], &x[j as usize]);
         let mut d = [xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2]];
-        if wrap {
-            for k in 0..3 {
-                let up = (d[k] > g.half[k]) as u8 as f64;
-                let down = (d[k] < -g.half[k]) as u8 as f64;
-                d[k] = d[k] - up * g.length[k] + down * g.length[k];
-            }
+        for c in 0..3 {
+            let up = (d[c] > g.half[c]) as u8 as f64;
+            let down = (d[c] < -g.half[c]) as u8 as f64;
+            d[c] = d[c] - up * g.length[c] + down * g.length[c];
         }
         let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-        // A slot is rewritten by the next entry unless this one is kept.
-        out.i[m] = i as u32;
+        out.i[m] = i;
         out.j[m] = j;
         out.dx[m] = d[0];
         out.dy[m] = d[1];
         out.dz[m] = d[2];
         out.r2[m] = r2;
         m += (r2 < g.rc2) as usize;
+        k += 1;
     }
-    m
+    (k, m)
 }
 
 /// Species terms of the batch: a_ij from the table, and the pairs the table skips (frozen
@@ -727,52 +696,44 @@ mod tests {
         let x: Vec<[f64; 3]> = (0..n)
             .map(|_| [r() * l[0], r() * l[1], r() * l[2]])
             .collect();
-        // Rows of 0 to 40 partners, so whole and partial groups of eight both occur.
-        let (mut begin, mut end, mut j) = (vec![], vec![], vec![]);
-        for _ in 0..n {
-            begin.push(j.len() as u32);
-            for _ in 0..(r() * 41.0) as usize {
-                j.push((r() * n as f64) as u32);
-            }
-            end.push(j.len() as u32);
-        }
+        // Random pairs, the last particle among them (it takes the gather path), and a
+        // count that is not a multiple of 8.
+        let pick = |r: &mut dyn FnMut() -> f64| (r() * n as f64) as u32;
+        let (mut i, mut j): (Vec<u32>, Vec<u32>) =
+            (0..3001).map(|_| (pick(&mut r), pick(&mut r))).unzip();
+        (i[100], j[777]) = (n as u32 - 1, n as u32 - 1);
+        i.extend([0; SLACK]);
         j.extend([0; SLACK]);
-        let rows = Rows {
-            begin: &begin,
-            end: &end,
-            j: &j,
-        };
+        let e = Entries { i: &i, j: &j };
         let g = Geometry {
             rc2: 2.0,
-            margin: 1.0,
             length: l,
             half: bx.half(),
         };
-        let (mut a, mut b) = (
-            PairScratch::default().batch(),
-            PairScratch::default().batch(),
-        );
-        let (mut ia, mut ib, mut rounds) = (0, 0, 0);
-        while ia < n {
-            let (na, ma) = fill(&rows, &x, &g, ia, 0, 48, &mut a.out_a());
-            // SAFETY: AVX-512F is available; indices are below n.
-            let (nb, mb) = unsafe { pair_simd::fill(&rows, &x, &g, ib, 0, 48, &mut b.out_a()) };
-            assert_eq!((na, ma), (nb, mb));
-            assert!(ma > 0);
-            assert_eq!(a.bi[..ma], b.bi[..ma]);
-            assert_eq!(a.bj[..ma], b.bj[..ma]);
-            for (u, v) in [
-                (&a.dx, &b.dx),
-                (&a.dy, &b.dy),
-                (&a.dz, &b.dz),
-                (&a.r2, &b.r2),
-            ] {
-                let bits = |w: &[f64]| w[..ma].iter().map(|f| f.to_bits()).collect::<Vec<_>>();
-                assert_eq!(bits(&u[..]), bits(&v[..]));
+        // Both run to the end, emptying the batch whenever they return.
+        let mut hits = Vec::new();
+        for vector in [false, true] {
+            let mut bt = PairScratch::default().batch();
+            let (mut k, mut got, mut rounds) = (0, Vec::new(), 0);
+            while k < 3001 {
+                let m;
+                (k, m) = if vector {
+                    // SAFETY: AVX-512F is available; indices are below n.
+                    unsafe { pair_simd::fill(&e, &x, &g, k, 3001, 0, 48, &mut bt.out_a()) }
+                } else {
+                    fill(&e, &x, &g, k, 3001, 0, 48, &mut bt.out_a())
+                };
+                for q in 0..m {
+                    let f = [bt.dx[q], bt.dy[q], bt.dz[q], bt.r2[q]].map(f64::to_bits);
+                    got.push((bt.bi[q], bt.bj[q], f));
+                }
+                rounds += 1;
             }
-            (ia, ib, rounds) = (na, nb, rounds + 1);
+            assert!(rounds > 3, "the batch filled {rounds} times");
+            hits.push(got);
         }
-        assert!(rounds > 3, "the batch filled {rounds} times");
+        assert!(hits[0].len() > 100);
+        assert!(hits[0] == hits[1], "vector and scalar stage A differ");
     }
 
     #[test]

@@ -11,10 +11,10 @@ pub fn available() -> bool {
     crate::cpu::vector().avx512
 }
 
-/// The neighbour list's rows: partners `j[begin[i]..end[i]]` of particle i.
-pub struct Rows<'a> {
-    pub begin: &'a [u32],
-    pub end: &'a [u32],
+/// The neighbour list as pairs: entry k is (i[k], j[k]), rows one after another. Both
+/// arrays reach [`SLACK`] beyond the last entry (whole groups of 8 are loaded).
+pub struct Entries<'a> {
+    pub i: &'a [u32],
     pub j: &'a [u32],
 }
 
@@ -29,116 +29,137 @@ pub struct Out<'a> {
     pub r2: &'a mut [f64],
 }
 
-/// Slots the batch arrays need beyond the capacity: the vector path stores groups of 8.
+/// Slots the arrays need beyond their contents: the vector code loads and stores whole
+/// groups of 8.
 pub const SLACK: usize = 8;
 
-/// Cut-off and box for stage A. A particle more than `margin` from every face uses plain
-/// differences, others the minimum image ([`crate::domain::SimBox::min_image`]'s rule).
+/// Cut-off and box for stage A: separations by [`crate::domain::SimBox::min_image`]'s rule.
 pub struct Geometry {
     pub rc2: f64,
-    pub margin: f64,
     pub length: [f64; 3],
     pub half: [f64; 3],
 }
 
-impl Geometry {
-    #[inline(always)]
-    pub fn interior(&self, x: &[f64; 3]) -> bool {
-        (0..3).all(|k| x[k] > self.margin && x[k] < self.length[k] - self.margin)
-    }
-}
-
-/// Stage A over whole rows, from row `i` and batch fill `m` on, while the next row fits
-/// in `cap - m`: appends the partners j with |d|^2 < rc2 of each row, in row order. Returns
-/// the next row and the new fill.
-///
-/// `rows.j` must reach [`SLACK`] beyond every row (whole groups of 8 are loaded).
+/// Stage A over list entries `k..end` while the batch has room for a group of 8 more:
+/// appends the pairs with |d|^2 < rc2, in list order. Returns the next entry and the new
+/// fill.
 ///
 /// # Safety
 /// The CPU must have AVX-512F; every list index must be below `x.len()` < 2^31 / 3; the
-/// `out` arrays must be at least `cap + SLACK` long.
+/// `out` arrays must be at least `cap` long.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,popcnt")]
+#[allow(clippy::too_many_arguments)]
 pub unsafe fn fill(
-    rows: &Rows,
+    e: &Entries,
     x: &[[f64; 3]],
     g: &Geometry,
-    mut i: usize,
+    mut k: usize,
+    end: usize,
     mut m: usize,
     cap: usize,
     out: &mut Out,
 ) -> (usize, usize) {
     let len = out.i.len().min(out.j.len()).min(out.dx.len());
     let len = len.min(out.dy.len()).min(out.dz.len()).min(out.r2.len());
-    assert!(len >= cap + SLACK && m <= cap);
-    let n = rows.begin.len().min(rows.end.len());
-    assert!(n <= x.len());
+    assert!(len >= cap && e.i.len() >= end + SLACK && e.j.len() >= end + SLACK);
     let base = x.as_ptr() as *const f64;
     let rc2 = _mm512_set1_pd(g.rc2);
     let half = g.half.map(|h| _mm512_set1_pd(h));
     let neg_half = g.half.map(|h| _mm512_set1_pd(-h));
     let length = g.length.map(|l| _mm512_set1_pd(l));
-    while i < n {
-        let (b, e) = (rows.begin[i] as usize, rows.end[i] as usize);
-        let row = &rows.j[b..e];
-        if row.len() > cap - m {
-            break;
-        }
-        assert!(rows.j.len() >= e + SLACK);
-        let xi = x[i];
-        let wrap = !g.interior(&xi);
-        let xv = xi.map(|c| _mm512_set1_pd(c));
-        let iv = _mm256_set1_epi32(i as i32);
-        let mut k = 0;
-        while k < row.len() {
-            let left = row.len() - k;
-            let lanes = if left >= 8 { 0xff } else { (1u8 << left) - 1 };
-            // A whole load (a masked one that reaches past the row is several times slower
-            // here), then index 0 in the lanes past the row, which the mask drops.
-            let jv = _mm512_castsi512_si256(_mm512_maskz_mov_epi32(
+    let last = _mm256_set1_epi32(x.len() as i32 - 1);
+    while k < end && m + 8 <= cap {
+        let left = end - k;
+        let lanes = if left >= 8 { 0xff } else { (1u8 << left) - 1 };
+        // Whole loads (masked ones that reach past the data run several times slower
+        // here), then index 0 in the lanes past the end, which the mask drops.
+        let load = |a: &[u32]| {
+            _mm512_castsi512_si256(_mm512_maskz_mov_epi32(
                 lanes as __mmask16,
-                _mm512_castsi256_si512(_mm256_loadu_si256(
-                    rows.j.as_ptr().add(b + k) as *const __m256i
-                )),
-            ));
-            let at = _mm256_add_epi32(_mm256_slli_epi32::<1>(jv), jv);
-            let mut d = [0usize, 1, 2]
-                .map(|c| _mm512_sub_pd(xv[c], _mm512_i32gather_pd::<8>(at, base.add(c))));
-            if wrap {
-                for c in 0..3 {
-                    let up = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(d[c], half[c]);
-                    let down = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(d[c], neg_half[c]);
-                    d[c] = _mm512_add_pd(
-                        _mm512_sub_pd(d[c], _mm512_maskz_mov_pd(up, length[c])),
-                        _mm512_maskz_mov_pd(down, length[c]),
-                    );
-                }
-            }
-            let r2 = _mm512_add_pd(
-                _mm512_add_pd(_mm512_mul_pd(d[0], d[0]), _mm512_mul_pd(d[1], d[1])),
-                _mm512_mul_pd(d[2], d[2]),
-            );
-            let hit = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(lanes, r2, rc2);
-            // Compressed in registers, stored whole: the slack takes the spill-over.
-            let j16 = _mm512_maskz_compress_epi32(hit as __mmask16, _mm512_castsi256_si512(jv));
+                _mm512_castsi256_si512(_mm256_loadu_si256(a.as_ptr().add(k) as *const __m256i)),
+            ))
+        };
+        let (iv, jv) = (load(e.i), load(e.j));
+        let (xi, xj) = if _mm256_movemask_epi8(_mm256_or_si256(
+            _mm256_cmpeq_epi32(iv, last),
+            _mm256_cmpeq_epi32(jv, last),
+        )) == 0
+        {
+            (columns(base, iv), columns(base, jv))
+        } else {
+            // The last particle has no x[n][0] after it for a 4-wide load.
+            (gather(base, iv), gather(base, jv))
+        };
+        let d = [0usize, 1, 2].map(|c| {
+            let d = _mm512_sub_pd(xi[c], xj[c]);
+            let up = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(d, half[c]);
+            let down = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(d, neg_half[c]);
+            _mm512_add_pd(
+                _mm512_sub_pd(d, _mm512_maskz_mov_pd(up, length[c])),
+                _mm512_maskz_mov_pd(down, length[c]),
+            )
+        });
+        let r2 = _mm512_add_pd(
+            _mm512_add_pd(_mm512_mul_pd(d[0], d[0]), _mm512_mul_pd(d[1], d[1])),
+            _mm512_mul_pd(d[2], d[2]),
+        );
+        let hit = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(lanes, r2, rc2);
+        // Compressed in registers, stored whole (m + 8 <= cap).
+        let put32 = |o: &mut [u32], v: __m256i| {
+            let c = _mm512_maskz_compress_epi32(hit as __mmask16, _mm512_castsi256_si512(v));
             _mm256_storeu_si256(
-                out.j.as_mut_ptr().add(m) as *mut __m256i,
-                _mm512_castsi512_si256(j16),
+                o.as_mut_ptr().add(m) as *mut __m256i,
+                _mm512_castsi512_si256(c),
             );
-            _mm256_storeu_si256(out.i.as_mut_ptr().add(m) as *mut __m256i, iv);
-            let put = |o: &mut [f64], v: __m512d| {
-                _mm512_storeu_pd(o.as_mut_ptr().add(m), _mm512_maskz_compress_pd(hit, v))
-            };
-            put(out.dx, d[0]);
-            put(out.dy, d[1]);
-            put(out.dz, d[2]);
-            put(out.r2, r2);
-            m += hit.count_ones() as usize;
-            k += 8;
-        }
-        i += 1;
+        };
+        put32(out.i, iv);
+        put32(out.j, jv);
+        let put = |o: &mut [f64], v: __m512d| {
+            _mm512_storeu_pd(o.as_mut_ptr().add(m), _mm512_maskz_compress_pd(hit, v))
+        };
+        put(out.dx, d[0]);
+        put(out.dy, d[1]);
+        put(out.dz, d[2]);
+        put(out.r2, r2);
+        m += hit.count_ones() as usize;
+        k += 8;
     }
-    (i, m)
+    (k.min(end), m)
+}
+
+/// x, y and z of the particles at the 8 indices `at` of an array of `[f64; 3]`, by
+/// gathers.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline]
+unsafe fn gather(base: *const f64, at: __m256i) -> [__m512d; 3] {
+    let at = _mm256_add_epi32(_mm256_slli_epi32::<1>(at), at);
+    [0usize, 1, 2].map(|c| _mm512_i32gather_pd::<8>(at, base.add(c)))
+}
+
+/// [`gather`] by eight 4-wide loads (x, y, z and the next particle's x) and a transpose,
+/// several times faster than gathers here. No index may be the array's last.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline]
+unsafe fn columns(base: *const f64, at: __m256i) -> [__m512d; 3] {
+    let mut idx = [0u32; 8];
+    _mm256_storeu_si256(idx.as_mut_ptr() as *mut __m256i, at);
+    let row = |q: usize| _mm256_loadu_pd(base.add(3 * idx[q] as usize));
+    let pair = |a: usize, b: usize| _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(row(a)), row(b));
+    // t_q = [x y z . | x y z .] of particles q and q + 4.
+    let (t0, t1, t2, t3) = (pair(0, 4), pair(1, 5), pair(2, 6), pair(3, 7));
+    // [x0 x1 z0 z1 x4 x5 z4 z5], [y0 y1 . . y4 y5 . .], and the same for 2, 3, 6, 7.
+    let (u0, u1) = (_mm512_unpacklo_pd(t0, t1), _mm512_unpackhi_pd(t0, t1));
+    let (u2, u3) = (_mm512_unpacklo_pd(t2, t3), _mm512_unpackhi_pd(t2, t3));
+    let even = _mm512_set_epi64(13, 12, 5, 4, 9, 8, 1, 0);
+    let odd = _mm512_set_epi64(15, 14, 7, 6, 11, 10, 3, 2);
+    [
+        _mm512_permutex2var_pd(u0, even, u2),
+        _mm512_permutex2var_pd(u1, even, u3),
+        _mm512_permutex2var_pd(u0, odd, u2),
+    ]
 }
 
 /// The velocity terms of batched pairs: `dd = d . (v~_i - v~_j)` and the ids ordered
