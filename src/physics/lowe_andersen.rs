@@ -22,8 +22,9 @@
 //! sweeps them in a [`LaWork`] set that the engine filled with the copies (owned and ghost)
 //! of the cell columns a rank is responsible for.
 
-use super::pair::PairForce;
+use super::pair::{PairBatch, PairForce};
 use super::pair_loop::{fixed_pair_force, Overflow};
+use super::pair_simd::{self, SLACK};
 use crate::domain::SimBox;
 use crate::particles::counting_order;
 use crate::rng::{u32_to_unit_closed_open, u32_to_unit_open_closed, PairRng, Purpose};
@@ -148,8 +149,27 @@ pub struct LaWork {
     id_hi: Vec<u32>,
     /// Fixed-point pair forces per entry.
     pub acc: Vec<[i64; 3]>,
-    /// One cell pair's candidates (entry, entry); only a prefix is valid.
-    cand: Vec<(u32, u32)>,
+    /// Positions again, one array per axis, with [`SLACK`] of padding (for the vector pass).
+    xs: [Vec<f64>; 3],
+    /// One block's candidates (entry, entry), cell pair by cell pair; only a prefix is
+    /// valid, cell pair p ends at `cand_end[p]`.
+    cand_i: Vec<u32>,
+    cand_j: Vec<u32>,
+    cand_end: [usize; 14],
+    force_batch: ForceBatch,
+}
+
+/// Scratch of [`LaWork::pair_forces`]: one batch for the evaluator.
+#[derive(Default)]
+struct ForceBatch {
+    r2: Vec<f64>,
+    /// Zero: the conservative force reads no velocities.
+    dd: Vec<f64>,
+    a: Vec<f64>,
+    lo: Vec<u32>,
+    hi: Vec<u32>,
+    out: Vec<f64>,
+    noise: Vec<f64>,
 }
 
 /// One copy offered to [`LaWork::fill`].
@@ -230,6 +250,11 @@ impl LaWork {
             self.col.push(c.col as u16);
             self.col_shift[c.col] = c.x_shift;
         }
+        for (a, xs) in self.xs.iter_mut().enumerate() {
+            xs.clear();
+            xs.extend(self.x.iter().map(|x| x[a]));
+            xs.extend([0.0; SLACK]);
+        }
     }
 
     /// Velocities of every entry from its source.
@@ -291,38 +316,67 @@ impl LaWork {
             ];
             *c = (self.start[k] as usize, self.start[k + 1] as usize, shift);
         }
-        // Per cell pair, in `BLOCK_PAIRS` order: pass 1, branch-free (the cut-off test is a
-        // coin flip for the branch predictor), writes every candidate and advances the count
-        // only for those within rc; pass 2 records those.
-        for &(a, b) in BLOCK_PAIRS.iter() {
-            let (a0, a1, sa) = cells[a];
-            let (b0, b1, sb) = cells[b];
-            let room = (a1 - a0) * (b1 - b0);
-            if self.cand.len() < room {
-                self.cand.resize(room.next_power_of_two(), (0, 0));
+        // Pass 1 over the block's cell pairs, in `BLOCK_PAIRS` order, branch-free (the
+        // cut-off test is a coin flip for the branch predictor): every candidate is written
+        // and the count advances only for those within rc. Pass 2 records those.
+        let room: usize = BLOCK_PAIRS
+            .iter()
+            .map(|&(a, b)| (cells[a].1 - cells[a].0) * (cells[b].1 - cells[b].0))
+            .sum();
+        if self.cand_i.len() < room + SLACK {
+            self.cand_i.resize((room + SLACK).next_power_of_two(), 0);
+            self.cand_j.resize((room + SLACK).next_power_of_two(), 0);
+        }
+        if pair_simd::available() {
+            let [xs, ys, zs] = &self.xs;
+            // SAFETY: AVX-512F was detected; xs is padded; cand holds room + SLACK.
+            #[cfg(target_arch = "x86_64")]
+            unsafe {
+                pair_simd::block_candidates(
+                    [xs, ys, zs],
+                    &cells,
+                    &BLOCK_PAIRS,
+                    rc2,
+                    &mut self.cand_i,
+                    &mut self.cand_j,
+                    &mut self.cand_end,
+                )
+            };
+        } else {
+            let x = &self.x[..];
+            let mut m = 0;
+            for (p, &(a, b)) in BLOCK_PAIRS.iter().enumerate() {
+                let (a0, a1, sa) = cells[a];
+                let (b0, b1, sb) = cells[b];
+                let rel = [sa[0] - sb[0], sa[1] - sb[1], sa[2] - sb[2]];
+                for i in a0..a1 {
+                    let xi = x[i];
+                    let j0 = if a == b { i + 1 } else { b0 };
+                    for (j, xj) in (j0..b1).zip(&x[j0..b1]) {
+                        let d0 = (xi[0] - xj[0]) + rel[0];
+                        let d1 = (xi[1] - xj[1]) + rel[1];
+                        let d2 = (xi[2] - xj[2]) + rel[2];
+                        let r2 = d0 * d0 + d1 * d1 + d2 * d2;
+                        self.cand_i[m] = i as u32;
+                        self.cand_j[m] = j as u32;
+                        m += (r2 < rc2 && r2 > 0.0) as usize;
+                    }
+                }
+                self.cand_end[p] = m;
             }
+        }
+        let mut from = 0;
+        for (p, &(a, b)) in BLOCK_PAIRS.iter().enumerate() {
+            let (sa, sb) = (cells[a].2, cells[b].2);
             // (x_i - x_j) + (s_a - s_b) per axis is exactly what the minimum image gives
             // for a pair within rc (its shift is +-L or 0, added once), so the cut-off test
             // agrees to the bit with every other rank's.
             let rel = [sa[0] - sb[0], sa[1] - sb[1], sa[2] - sb[2]];
-            let x = &self.x[..];
-            let mut m = 0;
-            for i in a0..a1 {
-                let xi = x[i];
-                let j0 = if a == b { i + 1 } else { b0 };
-                for (j, xj) in (j0..b1).zip(&x[j0..b1]) {
-                    let d0 = (xi[0] - xj[0]) + rel[0];
-                    let d1 = (xi[1] - xj[1]) + rel[1];
-                    let d2 = (xi[2] - xj[2]) + rel[2];
-                    let r2 = d0 * d0 + d1 * d1 + d2 * d2;
-                    self.cand[m] = (i as u32, j as u32);
-                    m += (r2 < rc2 && r2 > 0.0) as usize;
-                }
-            }
             // Pass 2: canonical orientation (lower id first), separation recomputed the
             // same way, frozen-frozen pairs dropped.
-            let (id, inv_m) = (&self.id[..], &self.inv_m[..]);
-            for &(i, j) in &self.cand[..m] {
+            let (x, id, inv_m) = (&self.x[..], &self.id[..], &self.inv_m[..]);
+            let to = self.cand_end[p];
+            for (&i, &j) in self.cand_i[from..to].iter().zip(&self.cand_j[from..to]) {
                 let (i, j) = (i as usize, j as usize);
                 let swap = id[i] > id[j];
                 let (lo, hi) = if swap { (j, i) } else { (i, j) };
@@ -340,6 +394,7 @@ impl LaWork {
                 self.seps
                     .push([d[0], d[1], d[2], d[0] * d[0] + d[1] * d[1] + d[2] * d[2]]);
             }
+            from = to;
         }
     }
 
@@ -354,24 +409,54 @@ impl LaWork {
         self.acc.clear();
         self.acc.resize(self.id.len(), [0; 3]);
         let mut overflow = None;
-        for (k, &(lo, hi)) in self.pairs.iter().enumerate() {
-            let (lo, hi) = (lo as usize, hi as usize);
-            let s = self.seps[k];
-            let a = a_ij(self.species[lo], self.species[hi]);
-            let f = force.f_over_r(s[3], 0.0, a, self.id[lo], self.id[hi]);
-            match fixed_pair_force(f, [s[0], s[1], s[2]]) {
-                Ok(q) => {
-                    for c in 0..3 {
-                        self.acc[lo][c] += q[c];
-                        self.acc[hi][c] -= q[c];
+        // In batches, so the evaluator can run on the vector unit.
+        const BATCH: usize = 512;
+        let f = &mut self.force_batch;
+        for v in [&mut f.r2, &mut f.dd, &mut f.a, &mut f.out, &mut f.noise] {
+            v.resize(BATCH, 0.0);
+        }
+        f.lo.resize(BATCH, 0);
+        f.hi.resize(BATCH, 0);
+        let (id, species, acc) = (&self.id[..], &self.species[..], &mut self.acc[..]);
+        for (pairs, seps) in self.pairs.chunks(BATCH).zip(self.seps.chunks(BATCH)) {
+            let n = pairs.len();
+            let (r2, a, id_lo, id_hi) = (
+                &mut f.r2[..n],
+                &mut f.a[..n],
+                &mut f.lo[..n],
+                &mut f.hi[..n],
+            );
+            for (k, (&(lo, hi), s)) in pairs.iter().zip(seps).enumerate() {
+                let (lo, hi) = (lo as usize, hi as usize);
+                r2[k] = s[3];
+                a[k] = a_ij(species[lo], species[hi]);
+                id_lo[k] = id[lo];
+                id_hi[k] = id[hi];
+            }
+            let batch = PairBatch {
+                r2,
+                dr_dv: &f.dd[..n],
+                a_ij: a,
+                id_lo,
+                id_hi,
+            };
+            force.f_over_r_batch(&batch, &mut f.noise[..n], &mut f.out[..n]);
+            for ((&(lo, hi), s), &out) in pairs.iter().zip(seps).zip(&f.out[..n]) {
+                let (lo, hi) = (lo as usize, hi as usize);
+                match fixed_pair_force(out, [s[0], s[1], s[2]]) {
+                    Ok(q) => {
+                        for c in 0..3 {
+                            acc[lo][c] += q[c];
+                            acc[hi][c] -= q[c];
+                        }
                     }
-                }
-                Err(value) => {
-                    overflow.get_or_insert(Overflow {
-                        id_a: self.id[lo],
-                        id_b: self.id[hi],
-                        value,
-                    });
+                    Err(value) => {
+                        overflow.get_or_insert(Overflow {
+                            id_a: id[lo],
+                            id_b: id[hi],
+                            value,
+                        });
+                    }
                 }
             }
         }

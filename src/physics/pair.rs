@@ -73,6 +73,32 @@ impl PairForce for Conservative {
         let r = r2.sqrt();
         a_ij * (1.0 - r * self.inv_rc) / r
     }
+
+    fn f_over_r_batch(&self, b: &PairBatch, _noise: &mut [f64], out: &mut [f64]) {
+        let n = out.len().min(b.r2.len()).min(b.a_ij.len());
+        let (r2, a, out) = (&b.r2[..n], &b.a_ij[..n], &mut out[..n]);
+        #[cfg(target_arch = "x86_64")]
+        if crate::cpu::vector().avx512 {
+            // SAFETY: AVX-512F was detected.
+            unsafe { self.batch_avx512(r2, a, out) };
+            return;
+        }
+        for k in 0..n {
+            out[k] = self.f_over_r(r2[k], 0.0, a[k], 0, 0);
+        }
+    }
+}
+
+impl Conservative {
+    /// The batch loop compiled for AVX-512F, which the compiler vectorises eight wide: the
+    /// same operations in the same order, so the same bits.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn batch_avx512(&self, r2: &[f64], a: &[f64], out: &mut [f64]) {
+        for k in 0..out.len().min(r2.len()).min(a.len()) {
+            out[k] = self.f_over_r(r2[k], 0.0, a[k], 0, 0);
+        }
+    }
 }
 
 /// Full DPD pair force, Eqs. 1-4: F = [a_ij w - gamma w_R^2 (e.dv) + sigma w_R xi / sqrt(dt)] e,
@@ -120,6 +146,22 @@ impl<E: Envelope> Dpd<E> {
         (a_ij * w + wr * (self.sigma_dt * xi - self.gamma * wr * e_dv)) * inv_r
     }
 
+    /// The batch's formula loop compiled for AVX-512F (vectorised eight wide by the
+    /// compiler; same operations, same bits).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn core_avx512(&self, r2: &[f64], dd: &[f64], a: &[f64], xi: &[f64], out: &mut [f64]) {
+        let n = out
+            .len()
+            .min(r2.len())
+            .min(dd.len())
+            .min(a.len())
+            .min(xi.len());
+        for k in 0..n {
+            out[k] = self.core(r2[k], dd[k], a[k], xi[k]);
+        }
+    }
+
     #[inline(always)]
     fn noise(&self, lo: u32, hi: u32) -> f64 {
         if self.gaussian {
@@ -155,6 +197,12 @@ impl<E: Envelope> PairForce for Dpd<E> {
             );
         }
         let (r2, dd, a) = (&b.r2[..n], &b.dr_dv[..n], &b.a_ij[..n]);
+        #[cfg(target_arch = "x86_64")]
+        if crate::cpu::vector().avx512 {
+            // SAFETY: AVX-512F was detected.
+            unsafe { self.core_avx512(r2, dd, a, noise, out) };
+            return;
+        }
         for k in 0..n {
             out[k] = self.core(r2[k], dd[k], a[k], noise[k]);
         }

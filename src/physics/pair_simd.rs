@@ -190,21 +190,22 @@ pub unsafe fn velocity_terms(
         .min(hi.len());
     let n = n.min(d[0].len()).min(d[1].len()).min(d[2].len()) / 8 * 8;
     let base = vt.as_ptr() as *const f64;
+    let last = _mm256_set1_epi32(vt.len() as i32 - 1);
     let ids = id.as_ptr() as *const i32;
     let mut k = 0;
     while k < n {
         let iv = _mm256_loadu_si256(bi.as_ptr().add(k) as *const __m256i);
         let jv = _mm256_loadu_si256(bj.as_ptr().add(k) as *const __m256i);
-        let (ia, ja) = (
-            _mm256_add_epi32(_mm256_slli_epi32::<1>(iv), iv),
-            _mm256_add_epi32(_mm256_slli_epi32::<1>(jv), jv),
-        );
-        let dv = [0usize, 1, 2].map(|c| {
-            _mm512_sub_pd(
-                _mm512_i32gather_pd::<8>(ia, base.add(c)),
-                _mm512_i32gather_pd::<8>(ja, base.add(c)),
-            )
-        });
+        let (vi, vj) = if _mm256_movemask_epi8(_mm256_or_si256(
+            _mm256_cmpeq_epi32(iv, last),
+            _mm256_cmpeq_epi32(jv, last),
+        )) == 0
+        {
+            (columns(base, iv), columns(base, jv))
+        } else {
+            (gather(base, iv), gather(base, jv))
+        };
+        let dv = [0usize, 1, 2].map(|c| _mm512_sub_pd(vi[c], vj[c]));
         let dc = [0usize, 1, 2].map(|c| _mm512_loadu_pd(d[c].as_ptr().add(k)));
         let s = _mm512_add_pd(
             _mm512_add_pd(_mm512_mul_pd(dc[0], dv[0]), _mm512_mul_pd(dc[1], dv[1])),
@@ -336,3 +337,161 @@ pub unsafe fn fixed_forces(
     }
     k
 }
+
+/// Lowe-Andersen's cut-off pass over one block of 2x2x2 cells. For each cell pair (a, b)
+/// of `pairs` in order, appends to (`ci`, `cj`) the entries i of cell a and j of cell b (j
+/// > i when a == b), in order, with 0 < r^2 < rc2, where d = (x_i - x_j) + (s_a - s_b)
+/// per axis, and sets `ends[p]` to the count so far. `cells[c]` is the entry range of cell
+/// c and its frame shift s_c. The scalar pass in `lowe_andersen` gives the same output.
+///
+/// # Safety
+/// The CPU must have AVX-512F; the `xs` arrays must reach [`SLACK`] beyond every cell;
+/// `ci` and `cj` must hold every candidate plus [`SLACK`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,popcnt")]
+pub unsafe fn block_candidates(
+    xs: [&[f64]; 3],
+    cells: &[(usize, usize, [f64; 3]); 8],
+    pairs: &[(usize, usize)],
+    rc2: f64,
+    ci: &mut [u32],
+    cj: &mut [u32],
+    ends: &mut [usize],
+) {
+    let room: usize = pairs
+        .iter()
+        .map(|&(a, b)| (cells[a].1 - cells[a].0) * (cells[b].1 - cells[b].0))
+        .sum();
+    assert!(ci.len() >= room + SLACK && cj.len() >= room + SLACK && ends.len() >= pairs.len());
+    let top = cells.iter().map(|c| c.1).max().unwrap_or(0);
+    assert!(xs.iter().all(|a| a.len() >= top + SLACK));
+    let (rc2, zero) = (_mm512_set1_pd(rc2), _mm512_setzero_pd());
+    let step = _mm256_set_epi32(7, 6, 5, 4, 3, 2, 1, 0);
+    let mut m = 0;
+    for (p, &(a, b)) in pairs.iter().enumerate() {
+        let (a0, a1, sa) = cells[a];
+        let (b0, b1, sb) = cells[b];
+        let rel = [0usize, 1, 2].map(|c| _mm512_set1_pd(sa[c] - sb[c]));
+        let (na, nb) = (a1 - a0, b1 - b0);
+        let mut emit = |iv: __m256i, jv: __m256i, d: [__m512d; 3], lanes: u8| {
+            let r2 = _mm512_add_pd(
+                _mm512_add_pd(_mm512_mul_pd(d[0], d[0]), _mm512_mul_pd(d[1], d[1])),
+                _mm512_mul_pd(d[2], d[2]),
+            );
+            let hit = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(lanes, r2, rc2)
+                & _mm512_cmp_pd_mask::<_CMP_GT_OQ>(r2, zero);
+            let put = |o: &mut [u32], v: __m256i| {
+                let c = _mm512_maskz_compress_epi32(hit as __mmask16, _mm512_castsi256_si512(v));
+                _mm256_storeu_si256(
+                    o.as_mut_ptr().add(m) as *mut __m256i,
+                    _mm512_castsi512_si256(c),
+                );
+            };
+            put(ci, iv);
+            put(cj, jv);
+            m += hit.count_ones() as usize;
+        };
+        if na <= 8 && nb <= 8 {
+            // Cells of up to 8 (nearly all): the pair's combinations (i, j) in order, 8 a
+            // vector, picked from the two cells held in registers.
+            let (ti, tj, count) = if a == b {
+                (
+                    &COMBOS.self_i[na],
+                    &COMBOS.self_j[na],
+                    na * na.saturating_sub(1) / 2,
+                )
+            } else {
+                (&COMBOS.cross_i[na][nb], &COMBOS.cross_j[na][nb], na * nb)
+            };
+            let xa = [0usize, 1, 2].map(|c| _mm512_loadu_pd(xs[c].as_ptr().add(a0)));
+            let xb = [0usize, 1, 2].map(|c| _mm512_loadu_pd(xs[c].as_ptr().add(b0)));
+            let mut q = 0;
+            while q < count {
+                let left = count - q;
+                let lanes: u8 = if left >= 8 { 0xff } else { (1u8 << left) - 1 };
+                let li =
+                    _mm512_cvtepu8_epi64(_mm_loadl_epi64(ti.as_ptr().add(q) as *const __m128i));
+                let lj =
+                    _mm512_cvtepu8_epi64(_mm_loadl_epi64(tj.as_ptr().add(q) as *const __m128i));
+                let d = [0usize, 1, 2].map(|c| {
+                    _mm512_add_pd(
+                        _mm512_sub_pd(
+                            _mm512_permutexvar_pd(li, xa[c]),
+                            _mm512_permutexvar_pd(lj, xb[c]),
+                        ),
+                        rel[c],
+                    )
+                });
+                let iv = _mm256_add_epi32(_mm512_cvtepi64_epi32(li), _mm256_set1_epi32(a0 as i32));
+                let jv = _mm256_add_epi32(_mm512_cvtepi64_epi32(lj), _mm256_set1_epi32(b0 as i32));
+                emit(iv, jv, d, lanes);
+                q += 8;
+            }
+        } else {
+            for i in a0..a1 {
+                let xi = [0usize, 1, 2].map(|c| _mm512_set1_pd(xs[c][i]));
+                let iv = _mm256_set1_epi32(i as i32);
+                let mut j = if a == b { i + 1 } else { b0 };
+                while j < b1 {
+                    let left = b1 - j;
+                    let lanes: u8 = if left >= 8 { 0xff } else { (1u8 << left) - 1 };
+                    let d = [0usize, 1, 2].map(|c| {
+                        _mm512_add_pd(
+                            _mm512_sub_pd(xi[c], _mm512_loadu_pd(xs[c].as_ptr().add(j))),
+                            rel[c],
+                        )
+                    });
+                    let jv = _mm256_add_epi32(_mm256_set1_epi32(j as i32), step);
+                    emit(iv, jv, d, lanes);
+                    j += 8;
+                }
+            }
+        }
+        ends[p] = m;
+    }
+}
+
+/// The combinations (i, j) of a cell pair, i-major, as lane numbers within each cell:
+/// `cross_*[na][nb]` for two cells, `self_*[n]` for i < j inside one. Each row has 8
+/// spare entries, so a group of 8 may be loaded from any start below the count.
+struct Combos {
+    cross_i: [[[u8; 72]; 9]; 9],
+    cross_j: [[[u8; 72]; 9]; 9],
+    self_i: [[u8; 72]; 9],
+    self_j: [[u8; 72]; 9],
+}
+
+const COMBOS: Combos = {
+    let mut t = Combos {
+        cross_i: [[[0; 72]; 9]; 9],
+        cross_j: [[[0; 72]; 9]; 9],
+        self_i: [[0; 72]; 9],
+        self_j: [[0; 72]; 9],
+    };
+    let mut na = 0;
+    while na <= 8 {
+        let mut nb = 0;
+        while nb <= 8 {
+            let mut q = 0;
+            while q < na * nb {
+                t.cross_i[na][nb][q] = (q / nb) as u8;
+                t.cross_j[na][nb][q] = (q % nb) as u8;
+                q += 1;
+            }
+            nb += 1;
+        }
+        let (mut i, mut q) = (0, 0);
+        while i < na {
+            let mut j = i + 1;
+            while j < na {
+                t.self_i[na][q] = i as u8;
+                t.self_j[na][q] = j as u8;
+                q += 1;
+                j += 1;
+            }
+            i += 1;
+        }
+        na += 1;
+    }
+    t
+};
