@@ -141,7 +141,7 @@ pub struct LaWork {
     cursor: Vec<u32>,
     /// The pairs within rc in sweep order (lower id first), their separation (d, r^2),
     /// where each colour starts, and their Philox words.
-    pub pairs: Vec<(u32, u32)>,
+    pub pairs: Vec<[u32; 2]>,
     pub seps: Vec<[f64; 4]>,
     pub colour_start: [usize; 9],
     bits: Vec<[u32; 4]>,
@@ -149,8 +149,13 @@ pub struct LaWork {
     id_hi: Vec<u32>,
     /// Fixed-point pair forces per entry.
     pub acc: Vec<[i64; 3]>,
-    /// Positions again, one array per axis, with [`SLACK`] of padding (for the vector pass).
+    /// Positions again, one array per axis, ids and 1/m, each with [`SLACK`] of padding
+    /// (for the vector passes).
     xs: [Vec<f64>; 3],
+    id_pad: Vec<u32>,
+    inv_m_pad: Vec<f64>,
+    /// Skip the vector pass (tests compare both).
+    scalar_only: bool,
     /// One block's candidates (entry, entry), cell pair by cell pair; only a prefix is
     /// valid, cell pair p ends at `cand_end[p]`.
     cand_i: Vec<u32>,
@@ -255,6 +260,11 @@ impl LaWork {
             xs.extend(self.x.iter().map(|x| x[a]));
             xs.extend([0.0; SLACK]);
         }
+        self.id_pad.clear();
+        self.id_pad.extend(self.id.iter().chain(&[0; SLACK]));
+        self.inv_m_pad.clear();
+        self.inv_m_pad
+            .extend(self.inv_m.iter().chain(&[0.0; SLACK]));
     }
 
     /// Velocities of every entry from its source.
@@ -316,6 +326,29 @@ impl LaWork {
             ];
             *c = (self.start[k] as usize, self.start[k + 1] as usize, shift);
         }
+        if !self.scalar_only && pair_simd::available() && cells.iter().all(|c| c.1 - c.0 <= 8) {
+            // Both passes below at once, the cells in registers (nearly every block at
+            // density 3), with the same result.
+            let [xs, ys, zs] = &self.xs;
+            let e = pair_simd::LaEntries {
+                xs: [xs, ys, zs],
+                id: &self.id_pad,
+                inv_m: &self.inv_m_pad,
+            };
+            // SAFETY: AVX-512F was detected; the cells hold at most 8; e is padded.
+            #[cfg(target_arch = "x86_64")]
+            unsafe {
+                pair_simd::block_pairs(
+                    &e,
+                    &cells,
+                    &BLOCK_PAIRS,
+                    rc2,
+                    &mut self.pairs,
+                    &mut self.seps,
+                )
+            };
+            return;
+        }
         // Pass 1 over the block's cell pairs, in `BLOCK_PAIRS` order, branch-free (the
         // cut-off test is a coin flip for the branch predictor): every candidate is written
         // and the count advances only for those within rc. Pass 2 records those.
@@ -323,47 +356,30 @@ impl LaWork {
             .iter()
             .map(|&(a, b)| (cells[a].1 - cells[a].0) * (cells[b].1 - cells[b].0))
             .sum();
-        if self.cand_i.len() < room + SLACK {
-            self.cand_i.resize((room + SLACK).next_power_of_two(), 0);
-            self.cand_j.resize((room + SLACK).next_power_of_two(), 0);
+        if self.cand_i.len() < room {
+            self.cand_i.resize(room.next_power_of_two(), 0);
+            self.cand_j.resize(room.next_power_of_two(), 0);
         }
-        if pair_simd::available() {
-            let [xs, ys, zs] = &self.xs;
-            // SAFETY: AVX-512F was detected; xs is padded; cand holds room + SLACK.
-            #[cfg(target_arch = "x86_64")]
-            unsafe {
-                pair_simd::block_candidates(
-                    [xs, ys, zs],
-                    &cells,
-                    &BLOCK_PAIRS,
-                    rc2,
-                    &mut self.cand_i,
-                    &mut self.cand_j,
-                    &mut self.cand_end,
-                )
-            };
-        } else {
-            let x = &self.x[..];
-            let mut m = 0;
-            for (p, &(a, b)) in BLOCK_PAIRS.iter().enumerate() {
-                let (a0, a1, sa) = cells[a];
-                let (b0, b1, sb) = cells[b];
-                let rel = [sa[0] - sb[0], sa[1] - sb[1], sa[2] - sb[2]];
-                for i in a0..a1 {
-                    let xi = x[i];
-                    let j0 = if a == b { i + 1 } else { b0 };
-                    for (j, xj) in (j0..b1).zip(&x[j0..b1]) {
-                        let d0 = (xi[0] - xj[0]) + rel[0];
-                        let d1 = (xi[1] - xj[1]) + rel[1];
-                        let d2 = (xi[2] - xj[2]) + rel[2];
-                        let r2 = d0 * d0 + d1 * d1 + d2 * d2;
-                        self.cand_i[m] = i as u32;
-                        self.cand_j[m] = j as u32;
-                        m += (r2 < rc2 && r2 > 0.0) as usize;
-                    }
+        let x = &self.x[..];
+        let mut m = 0;
+        for (p, &(a, b)) in BLOCK_PAIRS.iter().enumerate() {
+            let (a0, a1, sa) = cells[a];
+            let (b0, b1, sb) = cells[b];
+            let rel = [sa[0] - sb[0], sa[1] - sb[1], sa[2] - sb[2]];
+            for i in a0..a1 {
+                let xi = x[i];
+                let j0 = if a == b { i + 1 } else { b0 };
+                for (j, xj) in (j0..b1).zip(&x[j0..b1]) {
+                    let d0 = (xi[0] - xj[0]) + rel[0];
+                    let d1 = (xi[1] - xj[1]) + rel[1];
+                    let d2 = (xi[2] - xj[2]) + rel[2];
+                    let r2 = d0 * d0 + d1 * d1 + d2 * d2;
+                    self.cand_i[m] = i as u32;
+                    self.cand_j[m] = j as u32;
+                    m += (r2 < rc2 && r2 > 0.0) as usize;
                 }
-                self.cand_end[p] = m;
             }
+            self.cand_end[p] = m;
         }
         let mut from = 0;
         for (p, &(a, b)) in BLOCK_PAIRS.iter().enumerate() {
@@ -390,7 +406,7 @@ impl LaWork {
                     (xl[1] - xh[1]) + sign * rel[1],
                     (xl[2] - xh[2]) + sign * rel[2],
                 ];
-                self.pairs.push((lo as u32, hi as u32));
+                self.pairs.push([lo as u32, hi as u32]);
                 self.seps
                     .push([d[0], d[1], d[2], d[0] * d[0] + d[1] * d[1] + d[2] * d[2]]);
             }
@@ -426,7 +442,7 @@ impl LaWork {
                 &mut f.lo[..n],
                 &mut f.hi[..n],
             );
-            for (k, (&(lo, hi), s)) in pairs.iter().zip(seps).enumerate() {
+            for (k, (&[lo, hi], s)) in pairs.iter().zip(seps).enumerate() {
                 let (lo, hi) = (lo as usize, hi as usize);
                 r2[k] = s[3];
                 a[k] = a_ij(species[lo], species[hi]);
@@ -441,7 +457,7 @@ impl LaWork {
                 id_hi,
             };
             force.f_over_r_batch(&batch, &mut f.noise[..n], &mut f.out[..n]);
-            for ((&(lo, hi), s), &out) in pairs.iter().zip(seps).zip(&f.out[..n]) {
+            for ((&[lo, hi], s), &out) in pairs.iter().zip(seps).zip(&f.out[..n]) {
                 let (lo, hi) = (lo as usize, hi as usize);
                 match fixed_pair_force(out, [s[0], s[1], s[2]]) {
                     Ok(q) => {
@@ -500,7 +516,7 @@ impl LoweAndersen {
     pub fn draw(&self, w: &mut LaWork, step: u64) {
         w.id_lo.clear();
         w.id_hi.clear();
-        for &(lo, hi) in &w.pairs {
+        for &[lo, hi] in &w.pairs {
             w.id_lo.push(w.id[lo as usize]);
             w.id_hi.push(w.id[hi as usize]);
         }
@@ -520,7 +536,7 @@ impl LoweAndersen {
             if bits[2] as u64 >= self.threshold {
                 continue;
             }
-            let (lo, hi) = (w.pairs[k].0 as usize, w.pairs[k].1 as usize);
+            let (lo, hi) = (w.pairs[k][0] as usize, w.pairs[k][1] as usize);
             self.exchange(w, lo, hi, w.seps[k], bits, impulse);
             n += 1;
         }
@@ -601,6 +617,55 @@ mod tests {
     /// A small periodic box swept on one "rank": every pair within rc found once with the
     /// minimum image's bits, forces summing to zero exactly, momentum exact to round-off.
     #[test]
+    fn vector_pair_search_equals_scalar_with_frozen_entries() {
+        if !pair_simd::available() {
+            return;
+        }
+        let bx = SimBox::new([4.0, 4.0, 5.0]);
+        let g = LaGrid::new(&bx, 1.0).unwrap();
+        let mut state = 99u64;
+        let mut rnd = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let n = 300;
+        let x: Vec<[f64; 3]> = (0..n)
+            .map(|_| [4.0 * rnd(), 4.0 * rnd(), 5.0 * rnd()])
+            .collect();
+        // Ids not in entry order, so pairs get swapped; every third particle frozen.
+        let copies: Vec<LaCopy> = x
+            .iter()
+            .enumerate()
+            .map(|(i, p)| LaCopy {
+                src: i as u32,
+                id: ((i * 7919) % n) as u32,
+                x_shift: 0.0,
+                col: g.cell(0, p[0]),
+                cell_y: g.cell(1, p[1]),
+                cell_z: g.cell(2, p[2]),
+            })
+            .collect();
+        let mut found = Vec::new();
+        for scalar_only in [false, true] {
+            let mut w = LaWork {
+                scalar_only,
+                ..Default::default()
+            };
+            w.fill(0, 4, 4, 4, &copies, |s| {
+                let im = if s % 3 == 0 { 0.0 } else { 1.0 };
+                (x[s as usize], 0, im, im, u16::MAX)
+            });
+            w.find_pairs(&bx, 1.0);
+            let seps: Vec<[u64; 4]> = w.seps.iter().map(|s| s.map(f64::to_bits)).collect();
+            found.push((w.pairs.clone(), seps, w.colour_start));
+        }
+        assert!(found[0].0.len() > 100);
+        assert!(found[0] == found[1], "vector and scalar pair search differ");
+    }
+
+    #[test]
     fn exchanges_conserve_momentum() {
         let bx = SimBox::new([4.0, 4.0, 5.0]);
         let g = LaGrid::new(&bx, 1.0).unwrap();
@@ -657,7 +722,7 @@ mod tests {
             }
         }
         assert_eq!(w.pairs.len(), within.len());
-        for (k, &(lo, hi)) in w.pairs.iter().enumerate() {
+        for (k, &[lo, hi]) in w.pairs.iter().enumerate() {
             let key = (w.id[lo as usize], w.id[hi as usize]);
             let want = within[&key];
             let got = w.seps[k];

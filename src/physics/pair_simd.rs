@@ -81,16 +81,7 @@ pub unsafe fn fill(
             ))
         };
         let (iv, jv) = (load(e.i), load(e.j));
-        let (xi, xj) = if _mm256_movemask_epi8(_mm256_or_si256(
-            _mm256_cmpeq_epi32(iv, last),
-            _mm256_cmpeq_epi32(jv, last),
-        )) == 0
-        {
-            (columns(base, iv), columns(base, jv))
-        } else {
-            // The last particle has no x[n][0] after it for a 4-wide load.
-            (gather(base, iv), gather(base, jv))
-        };
+        let (xi, xj) = both_columns(base, iv, jv, last);
         let d = [0usize, 1, 2].map(|c| {
             let d = _mm512_sub_pd(xi[c], xj[c]);
             let up = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(d, half[c]);
@@ -162,6 +153,25 @@ unsafe fn columns(base: *const f64, at: __m256i) -> [__m512d; 3] {
     ]
 }
 
+/// [`columns`] of the particles at `iv` and at `jv`, or [`gather`] when one of them is
+/// `last`, the array's last (no x[n][0] after it for a 4-wide load).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline]
+unsafe fn both_columns(
+    base: *const f64,
+    iv: __m256i,
+    jv: __m256i,
+    last: __m256i,
+) -> ([__m512d; 3], [__m512d; 3]) {
+    let any_last = _mm256_or_si256(_mm256_cmpeq_epi32(iv, last), _mm256_cmpeq_epi32(jv, last));
+    if _mm256_movemask_epi8(any_last) == 0 {
+        (columns(base, iv), columns(base, jv))
+    } else {
+        (gather(base, iv), gather(base, jv))
+    }
+}
+
 /// The velocity terms of batched pairs: `dd = d . (v~_i - v~_j)` and the ids ordered
 /// (`lo`, `hi`), for the longest prefix of whole groups of eight; returns its length (the
 /// caller does the rest).
@@ -196,15 +206,7 @@ pub unsafe fn velocity_terms(
     while k < n {
         let iv = _mm256_loadu_si256(bi.as_ptr().add(k) as *const __m256i);
         let jv = _mm256_loadu_si256(bj.as_ptr().add(k) as *const __m256i);
-        let (vi, vj) = if _mm256_movemask_epi8(_mm256_or_si256(
-            _mm256_cmpeq_epi32(iv, last),
-            _mm256_cmpeq_epi32(jv, last),
-        )) == 0
-        {
-            (columns(base, iv), columns(base, jv))
-        } else {
-            (gather(base, iv), gather(base, jv))
-        };
+        let (vi, vj) = both_columns(base, iv, jv, last);
         let dv = [0usize, 1, 2].map(|c| _mm512_sub_pd(vi[c], vj[c]));
         let dc = [0usize, 1, 2].map(|c| _mm512_loadu_pd(d[c].as_ptr().add(k)));
         let s = _mm512_add_pd(
@@ -338,119 +340,6 @@ pub unsafe fn fixed_forces(
     k
 }
 
-/// Lowe-Andersen's cut-off pass over one block of 2x2x2 cells. For each cell pair (a, b)
-/// of `pairs` in order, appends to (`ci`, `cj`) the entries i of cell a and j of cell b (j
-/// > i when a == b), in order, with 0 < r^2 < rc2, where d = (x_i - x_j) + (s_a - s_b)
-/// per axis, and sets `ends[p]` to the count so far. `cells[c]` is the entry range of cell
-/// c and its frame shift s_c. The scalar pass in `lowe_andersen` gives the same output.
-///
-/// # Safety
-/// The CPU must have AVX-512F; the `xs` arrays must reach [`SLACK`] beyond every cell;
-/// `ci` and `cj` must hold every candidate plus [`SLACK`].
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,popcnt")]
-pub unsafe fn block_candidates(
-    xs: [&[f64]; 3],
-    cells: &[(usize, usize, [f64; 3]); 8],
-    pairs: &[(usize, usize)],
-    rc2: f64,
-    ci: &mut [u32],
-    cj: &mut [u32],
-    ends: &mut [usize],
-) {
-    let room: usize = pairs
-        .iter()
-        .map(|&(a, b)| (cells[a].1 - cells[a].0) * (cells[b].1 - cells[b].0))
-        .sum();
-    assert!(ci.len() >= room + SLACK && cj.len() >= room + SLACK && ends.len() >= pairs.len());
-    let top = cells.iter().map(|c| c.1).max().unwrap_or(0);
-    assert!(xs.iter().all(|a| a.len() >= top + SLACK));
-    let (rc2, zero) = (_mm512_set1_pd(rc2), _mm512_setzero_pd());
-    let step = _mm256_set_epi32(7, 6, 5, 4, 3, 2, 1, 0);
-    let mut m = 0;
-    for (p, &(a, b)) in pairs.iter().enumerate() {
-        let (a0, a1, sa) = cells[a];
-        let (b0, b1, sb) = cells[b];
-        let rel = [0usize, 1, 2].map(|c| _mm512_set1_pd(sa[c] - sb[c]));
-        let (na, nb) = (a1 - a0, b1 - b0);
-        let mut emit = |iv: __m256i, jv: __m256i, d: [__m512d; 3], lanes: u8| {
-            let r2 = _mm512_add_pd(
-                _mm512_add_pd(_mm512_mul_pd(d[0], d[0]), _mm512_mul_pd(d[1], d[1])),
-                _mm512_mul_pd(d[2], d[2]),
-            );
-            let hit = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(lanes, r2, rc2)
-                & _mm512_cmp_pd_mask::<_CMP_GT_OQ>(r2, zero);
-            let put = |o: &mut [u32], v: __m256i| {
-                let c = _mm512_maskz_compress_epi32(hit as __mmask16, _mm512_castsi256_si512(v));
-                _mm256_storeu_si256(
-                    o.as_mut_ptr().add(m) as *mut __m256i,
-                    _mm512_castsi512_si256(c),
-                );
-            };
-            put(ci, iv);
-            put(cj, jv);
-            m += hit.count_ones() as usize;
-        };
-        if na <= 8 && nb <= 8 {
-            // Cells of up to 8 (nearly all): the pair's combinations (i, j) in order, 8 a
-            // vector, picked from the two cells held in registers.
-            let (ti, tj, count) = if a == b {
-                (
-                    &COMBOS.self_i[na],
-                    &COMBOS.self_j[na],
-                    na * na.saturating_sub(1) / 2,
-                )
-            } else {
-                (&COMBOS.cross_i[na][nb], &COMBOS.cross_j[na][nb], na * nb)
-            };
-            let xa = [0usize, 1, 2].map(|c| _mm512_loadu_pd(xs[c].as_ptr().add(a0)));
-            let xb = [0usize, 1, 2].map(|c| _mm512_loadu_pd(xs[c].as_ptr().add(b0)));
-            let mut q = 0;
-            while q < count {
-                let left = count - q;
-                let lanes: u8 = if left >= 8 { 0xff } else { (1u8 << left) - 1 };
-                let li =
-                    _mm512_cvtepu8_epi64(_mm_loadl_epi64(ti.as_ptr().add(q) as *const __m128i));
-                let lj =
-                    _mm512_cvtepu8_epi64(_mm_loadl_epi64(tj.as_ptr().add(q) as *const __m128i));
-                let d = [0usize, 1, 2].map(|c| {
-                    _mm512_add_pd(
-                        _mm512_sub_pd(
-                            _mm512_permutexvar_pd(li, xa[c]),
-                            _mm512_permutexvar_pd(lj, xb[c]),
-                        ),
-                        rel[c],
-                    )
-                });
-                let iv = _mm256_add_epi32(_mm512_cvtepi64_epi32(li), _mm256_set1_epi32(a0 as i32));
-                let jv = _mm256_add_epi32(_mm512_cvtepi64_epi32(lj), _mm256_set1_epi32(b0 as i32));
-                emit(iv, jv, d, lanes);
-                q += 8;
-            }
-        } else {
-            for i in a0..a1 {
-                let xi = [0usize, 1, 2].map(|c| _mm512_set1_pd(xs[c][i]));
-                let iv = _mm256_set1_epi32(i as i32);
-                let mut j = if a == b { i + 1 } else { b0 };
-                while j < b1 {
-                    let left = b1 - j;
-                    let lanes: u8 = if left >= 8 { 0xff } else { (1u8 << left) - 1 };
-                    let d = [0usize, 1, 2].map(|c| {
-                        _mm512_add_pd(
-                            _mm512_sub_pd(xi[c], _mm512_loadu_pd(xs[c].as_ptr().add(j))),
-                            rel[c],
-                        )
-                    });
-                    let jv = _mm256_add_epi32(_mm256_set1_epi32(j as i32), step);
-                    emit(iv, jv, d, lanes);
-                    j += 8;
-                }
-            }
-        }
-        ends[p] = m;
-    }
-}
-
 /// The combinations (i, j) of a cell pair, i-major, as lane numbers within each cell:
 /// `cross_*[na][nb]` for two cells, `self_*[n]` for i < j inside one. Each row has 8
 /// spare entries, so a group of 8 may be loaded from any start below the count.
@@ -495,3 +384,142 @@ const COMBOS: Combos = {
     }
     t
 };
+
+/// The Lowe-Andersen thermostat's entries, each array with [`SLACK`] of padding.
+pub struct LaEntries<'a> {
+    pub xs: [&'a [f64]; 3],
+    pub id: &'a [u32],
+    pub inv_m: &'a [f64],
+}
+
+/// Both Lowe-Andersen passes over one block of 2x2x2 cells of at most 8 entries each, in
+/// the scalar code's order: for each cell pair (a, b) of `pairs`, the combinations (i in a,
+/// j in b; j > i when a == b) with 0 < r^2 < rc2, d = (x_i - x_j) + (s_a - s_b); each is
+/// appended in canonical orientation (lower id first, d recomputed as (x_lo - x_hi) +-
+/// (s_a - s_b)) unless both are frozen (`inv_m` sums to 0).
+///
+/// # Safety
+/// The CPU must have AVX-512F; every cell at most 8 entries; `e`'s arrays padded.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,popcnt")]
+pub unsafe fn block_pairs(
+    e: &LaEntries,
+    cells: &[(usize, usize, [f64; 3]); 8],
+    pairs: &[(usize, usize)],
+    rc2: f64,
+    out_pairs: &mut Vec<[u32; 2]>,
+    out_seps: &mut Vec<[f64; 4]>,
+) {
+    assert!(cells.iter().all(|c| c.1 - c.0 <= 8));
+    let top = cells.iter().map(|c| c.1).max().unwrap_or(0);
+    assert!(e.xs.iter().all(|a| a.len() >= top + SLACK));
+    assert!(e.id.len() >= top + SLACK && e.inv_m.len() >= top + SLACK);
+    let room: usize = pairs
+        .iter()
+        .map(|&(a, b)| (cells[a].1 - cells[a].0) * (cells[b].1 - cells[b].0))
+        .sum();
+    out_pairs.reserve(room + SLACK);
+    out_seps.reserve(room + SLACK);
+    let mut w = out_pairs.len();
+    assert_eq!(w, out_seps.len());
+    let (rc2, zero) = (_mm512_set1_pd(rc2), _mm512_setzero_pd());
+    for &(a, b) in pairs {
+        let (a0, a1, sa) = cells[a];
+        let (b0, b1, sb) = cells[b];
+        let (na, nb) = (a1 - a0, b1 - b0);
+        let rel = [0usize, 1, 2].map(|c| sa[c] - sb[c]);
+        let (rel, neg_rel) = (
+            rel.map(|r| _mm512_set1_pd(r)),
+            rel.map(|r| _mm512_set1_pd(-1.0 * r)),
+        );
+        let (ti, tj, count) = if a == b {
+            (
+                &COMBOS.self_i[na],
+                &COMBOS.self_j[na],
+                na * na.saturating_sub(1) / 2,
+            )
+        } else {
+            (&COMBOS.cross_i[na][nb], &COMBOS.cross_j[na][nb], na * nb)
+        };
+        let xa = [0usize, 1, 2].map(|c| _mm512_loadu_pd(e.xs[c].as_ptr().add(a0)));
+        let xb = [0usize, 1, 2].map(|c| _mm512_loadu_pd(e.xs[c].as_ptr().add(b0)));
+        let ids = |at: usize| {
+            _mm512_cvtepu32_epi64(_mm256_loadu_si256(e.id.as_ptr().add(at) as *const __m256i))
+        };
+        let (ida, idb) = (ids(a0), ids(b0));
+        let (ima, imb) = (
+            _mm512_loadu_pd(e.inv_m.as_ptr().add(a0)),
+            _mm512_loadu_pd(e.inv_m.as_ptr().add(b0)),
+        );
+        let (base_a, base_b) = (_mm512_set1_epi64(a0 as i64), _mm512_set1_epi64(b0 as i64));
+        let mut q = 0;
+        while q < count {
+            let left = count - q;
+            let lanes: u8 = if left >= 8 { 0xff } else { (1u8 << left) - 1 };
+            let li = _mm512_cvtepu8_epi64(_mm_loadl_epi64(ti.as_ptr().add(q) as *const __m128i));
+            let lj = _mm512_cvtepu8_epi64(_mm_loadl_epi64(tj.as_ptr().add(q) as *const __m128i));
+            let xi = [0usize, 1, 2].map(|c| _mm512_permutexvar_pd(li, xa[c]));
+            let xj = [0usize, 1, 2].map(|c| _mm512_permutexvar_pd(lj, xb[c]));
+            // Pass 1: the cut-off test.
+            let d = [0usize, 1, 2].map(|c| _mm512_add_pd(_mm512_sub_pd(xi[c], xj[c]), rel[c]));
+            let r2 = _mm512_add_pd(
+                _mm512_add_pd(_mm512_mul_pd(d[0], d[0]), _mm512_mul_pd(d[1], d[1])),
+                _mm512_mul_pd(d[2], d[2]),
+            );
+            let hit = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(lanes, r2, rc2)
+                & _mm512_cmp_pd_mask::<_CMP_GT_OQ>(r2, zero);
+            // Pass 2: orientation by id, frozen pairs out, separation recomputed.
+            let swap = _mm512_cmpgt_epu64_mask(
+                _mm512_permutexvar_epi64(li, ida),
+                _mm512_permutexvar_epi64(lj, idb),
+            );
+            let (imi, imj) = (
+                _mm512_permutexvar_pd(li, ima),
+                _mm512_permutexvar_pd(lj, imb),
+            );
+            let im = _mm512_add_pd(
+                _mm512_mask_blend_pd(swap, imi, imj),
+                _mm512_mask_blend_pd(swap, imj, imi),
+            );
+            let keep = hit & _mm512_cmp_pd_mask::<_CMP_NEQ_UQ>(im, zero);
+            let ds = [0usize, 1, 2].map(|c| {
+                _mm512_add_pd(
+                    _mm512_sub_pd(
+                        _mm512_mask_blend_pd(swap, xi[c], xj[c]),
+                        _mm512_mask_blend_pd(swap, xj[c], xi[c]),
+                    ),
+                    _mm512_mask_blend_pd(swap, rel[c], neg_rel[c]),
+                )
+            });
+            let r2s = _mm512_add_pd(
+                _mm512_add_pd(_mm512_mul_pd(ds[0], ds[0]), _mm512_mul_pd(ds[1], ds[1])),
+                _mm512_mul_pd(ds[2], ds[2]),
+            );
+            let (ia, ja) = (_mm512_add_epi64(li, base_a), _mm512_add_epi64(lj, base_b));
+            let (lo, hi) = (
+                _mm512_mask_blend_epi64(swap, ia, ja),
+                _mm512_mask_blend_epi64(swap, ja, ia),
+            );
+            // [lo, hi] as two u32, lo at the lower address.
+            let packed = _mm512_or_si512(lo, _mm512_slli_epi64::<32>(hi));
+            _mm512_storeu_si512(
+                out_pairs.as_mut_ptr().add(w) as *mut __m512i,
+                _mm512_maskz_compress_epi64(keep, packed),
+            );
+            let mut cols = [[0.0f64; 8]; 4];
+            for (col, v) in cols.iter_mut().zip([ds[0], ds[1], ds[2], r2s]) {
+                _mm512_storeu_pd(col.as_mut_ptr(), _mm512_maskz_compress_pd(keep, v));
+            }
+            let kept = keep.count_ones() as usize;
+            let dst = out_seps.as_mut_ptr().add(w);
+            for r in 0..kept {
+                *dst.add(r) = [cols[0][r], cols[1][r], cols[2][r], cols[3][r]];
+            }
+            w += kept;
+            q += 8;
+        }
+    }
+    // SAFETY: every slot below w was written above, within the reserved capacity.
+    out_pairs.set_len(w);
+    out_seps.set_len(w);
+}
