@@ -190,25 +190,7 @@ fn the_vector_kernels_change_no_bit_with_lowe_andersen() {
     let text = format!("{MIXED}\n[[particles]]\nspecies = \"bead\"\nposition = [4.5, 3.0, 3.5]\n");
     let dir = scratch("la-scalar");
     let scene = write(&dir, "scene.toml", &text);
-    let mut states = Vec::new();
-    for (tag, ranks, env) in [
-        ("vector", 1, &[][..]),
-        ("scalar", 1, &[("DPD_PAR_SCALAR", "1")][..]),
-        ("scalar2", 2, &[("DPD_PAR_SCALAR", "1")][..]),
-    ] {
-        let out = dir.join(format!("{tag}.h5"));
-        let args = [
-            scene.to_str().unwrap(),
-            "--quiet",
-            "--steps",
-            "300",
-            "--output",
-            out.to_str().unwrap(),
-        ];
-        let o = run_env(ranks, &args, env);
-        assert!(o.status.success(), "{tag}: {}", stderr(&o));
-        states.push(final_state_bits(&out));
-    }
+    let states = vector_and_scalar_states(&dir, &scene, "300");
     assert!(
         states[0] == states[1],
         "the vector kernels change the trajectory"

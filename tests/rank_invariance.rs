@@ -189,30 +189,7 @@ fn the_vector_kernels_change_no_bit() {
     // runs are scalar and the test still holds.
     let dir = scratch("scalar");
     let scene = write(&dir, "scene.toml", EVERYTHING);
-    let mut states = Vec::new();
-    for (tag, ranks, env) in [
-        ("vector", 1, &[][..]),
-        ("scalar", 1, &[("DPD_PAR_SCALAR", "1")][..]),
-        ("scalar2", 2, &[("DPD_PAR_SCALAR", "1")][..]),
-    ] {
-        let out = dir.join(format!("{tag}.h5"));
-        let args = [
-            scene.to_str().unwrap(),
-            "--steps",
-            "300",
-            "--output",
-            out.to_str().unwrap(),
-        ];
-        let o = run_env(ranks, &args, env);
-        assert!(o.status.success(), "{tag}: {}", stderr(&o));
-        let want = if env.is_empty() {
-            ""
-        } else {
-            "vector kernels: none"
-        };
-        assert!(stdout(&o).contains(want), "{tag}: {}", stdout(&o));
-        states.push(final_state_bits(&out));
-    }
+    let states = vector_and_scalar_states(&dir, &scene, "300");
     assert!(
         states[0] == states[1],
         "the vector kernels change the trajectory"

@@ -601,6 +601,8 @@ impl LoweAndersen {
 mod tests {
     use super::*;
 
+    use crate::rng::test_lcg as lcg;
+
     #[test]
     fn block_pairs_cover_every_home_pair_once() {
         // Every ordered cell offset couple with a home corner of 0 appears exactly once,
@@ -623,13 +625,7 @@ mod tests {
         }
         let bx = SimBox::new([4.0, 4.0, 5.0]);
         let g = LaGrid::new(&bx, 1.0).unwrap();
-        let mut state = 99u64;
-        let mut rnd = || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = lcg(99);
         let n = 300;
         let x: Vec<[f64; 3]> = (0..n)
             .map(|_| [4.0 * rnd(), 4.0 * rnd(), 5.0 * rnd()])
@@ -670,13 +666,7 @@ mod tests {
         let bx = SimBox::new([4.0, 4.0, 5.0]);
         let g = LaGrid::new(&bx, 1.0).unwrap();
         assert_eq!(g.n, [4, 4, 4]);
-        let mut state = 12345u64;
-        let mut rnd = || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = lcg(12345);
         let n = 240;
         let x: Vec<[f64; 3]> = (0..n)
             .map(|_| [4.0 * rnd(), 4.0 * rnd(), 5.0 * rnd()])

@@ -673,16 +673,7 @@ mod tests {
         }
     }
 
-    /// A small generator for test data.
-    fn lcg(seed: u64) -> impl FnMut() -> f64 {
-        let mut s = seed;
-        move || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        }
-    }
+    use crate::rng::test_lcg as lcg;
 
     #[test]
     fn vector_stage_a_equals_scalar() {

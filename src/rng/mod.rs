@@ -199,6 +199,18 @@ impl PairRng {
     }
 }
 
+/// Uniform numbers in [0, 1) for test data (a 64-bit LCG, not the physics generator).
+#[cfg(test)]
+pub(crate) fn test_lcg(seed: u64) -> impl FnMut() -> f64 {
+    let mut s = seed;
+    move || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

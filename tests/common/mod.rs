@@ -168,3 +168,37 @@ fn scene_run(n: usize, dir: &Path, name: &str, text: &str, quiet: bool) -> (Path
     let report = run_ok(n, &args);
     (out, report)
 }
+
+/// Final states of a scene run with the vector kernels on 1 rank, then with
+/// `DPD_PAR_SCALAR` on 1 and on 2 ranks: all three must be equal.
+pub fn vector_and_scalar_states(
+    dir: &Path,
+    scene: &Path,
+    steps: &str,
+) -> Vec<(Vec<u64>, Vec<u64>, Vec<i64>)> {
+    let mut states = Vec::new();
+    for (tag, ranks, env) in [
+        ("vector", 1, &[][..]),
+        ("scalar", 1, &[("DPD_PAR_SCALAR", "1")][..]),
+        ("scalar2", 2, &[("DPD_PAR_SCALAR", "1")][..]),
+    ] {
+        let out = dir.join(format!("{tag}.h5"));
+        let args = [
+            scene.to_str().unwrap(),
+            "--steps",
+            steps,
+            "--output",
+            out.to_str().unwrap(),
+        ];
+        let o = run_env(ranks, &args, env);
+        assert!(o.status.success(), "{tag}: {}", stderr(&o));
+        let want = if env.is_empty() {
+            ""
+        } else {
+            "vector kernels: none"
+        };
+        assert!(stdout(&o).contains(want), "{tag}: {}", stdout(&o));
+        states.push(final_state_bits(&out));
+    }
+    states
+}
