@@ -56,9 +56,18 @@ pub fn run_env(n: usize, args: &[&str], env: &[(&str, &str)]) -> Output {
         c
     };
     mpi_env(&mut c);
+    // A session directory of its own: OpenMPI runs started at the same moment (tests run
+    // two at a time) can otherwise race to create the shared one and fail in MPI_Init.
+    static RUNS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let k = RUNS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let session = std::env::temp_dir().join(format!("dpd-par-ompi-{}-{k}", std::process::id()));
+    std::fs::create_dir_all(&session).unwrap();
+    c.env("OMPI_MCA_orte_tmpdir_base", &session);
     c.envs(env.iter().copied());
     c.args(args);
-    c.output().expect("cannot start dpd-par")
+    let out = c.output().expect("cannot start dpd-par");
+    let _ = std::fs::remove_dir_all(&session);
+    out
 }
 
 pub fn stderr(o: &Output) -> String {
