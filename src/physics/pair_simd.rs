@@ -1,7 +1,13 @@
-//! AVX-512F kernels for the two gather stages of the pair loop, eight list entries (or
-//! pairs) per instruction. Each is bit for bit the scalar code in [`super::pair_loop`]: the
-//! same subtractions, products and sums in the same order, then compares, so the batch holds
-//! the same pairs with the same numbers whichever runs (`tests` below check it).
+//! AVX-512F kernels of the pair loops, eight list entries (or pairs, or candidates) per
+//! instruction: the force pass's stage A, velocity terms and fixed-point conversion, the
+//! neighbour-list build's distance tests, and the Lowe-Andersen pair search. Each is bit
+//! for bit the scalar code it stands in for (in `pair_loop` and `lowe_andersen`): the same
+//! subtractions, products and sums in the same order, then compares, so the output is the
+//! same whichever runs. The unit tests there and the `DPD_PAR_SCALAR` integration tests
+//! check it.
+//!
+//! Arrays the kernels read carry [`SLACK`] entries of padding, and masks act on results
+//! only: a masked load whose masked-off lanes reach past the data ran 4x slower here.
 
 #[cfg(target_arch = "x86_64")]
 use std::arch::x86_64::*;
@@ -11,7 +17,7 @@ pub fn available() -> bool {
     crate::cpu::vector().avx512
 }
 
-/// The neighbour list as pairs: entry k is (i[k], j[k]), rows one after another. Both
+/// The neighbour list as pairs: entry k is (`i[k]`, `j[k]`), rows one after another. Both
 /// arrays reach [`SLACK`] beyond the last entry (whole groups of 8 are loaded).
 pub struct Entries<'a> {
     pub i: &'a [u32],
