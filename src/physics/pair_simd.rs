@@ -436,7 +436,8 @@ pub unsafe fn block_pairs(
         let rel = [0usize, 1, 2].map(|c| sa[c] - sb[c]);
         let (rel, neg_rel) = (
             rel.map(|r| _mm512_set1_pd(r)),
-            rel.map(|r| _mm512_set1_pd(-1.0 * r)),
+            // -r is the scalar code's -1.0 * r, bit for bit.
+            rel.map(|r| _mm512_set1_pd(-r)),
         );
         let (ti, tj, count) = if a == b {
             (
@@ -518,8 +519,11 @@ pub unsafe fn block_pairs(
             }
             let kept = keep.count_ones() as usize;
             let dst = out_seps.as_mut_ptr().add(w);
-            for r in 0..kept {
-                *dst.add(r) = [cols[0][r], cols[1][r], cols[2][r], cols[3][r]];
+            let [c0, c1, c2, c3] = &cols;
+            for (r, (((&a, &b), &c), &d)) in
+                c0.iter().zip(c1).zip(c2).zip(c3).take(kept).enumerate()
+            {
+                *dst.add(r) = [a, b, c, d];
             }
             w += kept;
             q += 8;
