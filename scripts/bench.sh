@@ -17,6 +17,7 @@ repeat="${REPEAT:-3}"
 tmp="$(mktemp -d)"
 trap 'rm -rf "$tmp"' EXIT
 declare -A rate
+target/release/dpd-par inputs/bench.toml --steps 0 --output "$tmp/zero.h5" 2>/dev/null | grep -m1 'vector kernels' | sed 's/^ *//' || true
 for k in $(seq 1 "$repeat"); do
     for scene in bench bench-la; do
         for n in 1 2; do
