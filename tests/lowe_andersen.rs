@@ -190,13 +190,5 @@ fn the_vector_kernels_change_no_bit_with_lowe_andersen() {
     let text = format!("{MIXED}\n[[particles]]\nspecies = \"bead\"\nposition = [4.5, 3.0, 3.5]\n");
     let dir = scratch("la-scalar");
     let scene = write(&dir, "scene.toml", &text);
-    let states = vector_and_scalar_states(&dir, &scene, "300");
-    assert!(
-        states[0] == states[1],
-        "the vector kernels change the trajectory"
-    );
-    assert!(
-        states[1] == states[2],
-        "the scalar kernels differ on 2 ranks"
-    );
+    assert_vector_and_scalar_agree(&dir, &scene, "300");
 }

@@ -189,13 +189,5 @@ fn the_vector_kernels_change_no_bit() {
     // runs are scalar and the test still holds.
     let dir = scratch("scalar");
     let scene = write(&dir, "scene.toml", EVERYTHING);
-    let states = vector_and_scalar_states(&dir, &scene, "300");
-    assert!(
-        states[0] == states[1],
-        "the vector kernels change the trajectory"
-    );
-    assert!(
-        states[1] == states[2],
-        "the scalar kernels differ on 2 ranks"
-    );
+    assert_vector_and_scalar_agree(&dir, &scene, "300");
 }

@@ -194,6 +194,8 @@ pub struct PairScratch {
     nj: Vec<u32>,
     r2: Vec<f64>,
     hits: Vec<u32>,
+    /// Where each row of the current cell ends in the list (vector build).
+    row_end: Vec<u32>,
     batch: Option<Box<Batch>>,
 }
 
@@ -233,15 +235,14 @@ impl PairScratch {
     }
 }
 
-/// Half neighbour list (Verlet list): for each particle the partners within rc + skin at
-/// the last build, each unordered pair once. Valid until some particle has moved skin/2.
+/// Half neighbour list (Verlet list): the pairs (`i[k]`, `j[k]`) within rc + skin at the
+/// last build, each unordered pair once, one particle's partners after another. Valid until
+/// some particle has moved skin/2.
 #[derive(Default)]
 pub struct NeighborList {
     /// Skin of the last build.
     pub skin: f64,
-    row_begin: Vec<u32>,
-    row_end: Vec<u32>,
-    /// The rows, then [`SLACK`] entries of padding.
+    /// Partners, then [`SLACK`] entries of padding.
     j: Vec<u32>,
     /// The particle each entry of `j` belongs to, padded the same way.
     i: Vec<u32>,
@@ -271,12 +272,8 @@ impl NeighborList {
     ) {
         let r_list = rc + skin;
         self.skin = skin;
-        let n = p.n_total();
-        self.row_begin.clear();
-        self.row_begin.resize(n, 0);
-        self.row_end.clear();
-        self.row_end.resize(n, 0);
         self.j.clear();
+        self.i.clear();
         let loose = (r_list * (1.0 + 1e-9)).powi(2);
         let simd = pair_simd::available();
         let (ncx_ext, ncy, ncz) = (cells.ncx_ext, cells.ncy, cells.ncz);
@@ -330,7 +327,7 @@ impl NeighborList {
                         sc.ny.extend([0.0; SLACK]);
                         sc.nz.extend([0.0; SLACK]);
                         sc.nj.extend([0; SLACK]);
-                        let start = self.j.len() as u32;
+                        sc.row_end.resize(na, 0);
                         // SAFETY: AVX-512F was detected; the buffers have one length.
                         #[cfg(target_arch = "x86_64")]
                         unsafe {
@@ -344,12 +341,11 @@ impl NeighborList {
                                 a_owned,
                                 loose,
                                 &mut self.j,
-                                &mut self.row_end[a0..a1],
+                                &mut sc.row_end[..na],
                             )
                         };
-                        self.row_begin[a0] = start;
-                        for i in a0 + 1..a1 {
-                            self.row_begin[i] = self.row_end[i - 1];
+                        for (ia, &end) in sc.row_end[..na].iter().enumerate() {
+                            self.i.resize(end as usize, (a0 + ia) as u32);
                         }
                         continue;
                     }
@@ -361,7 +357,6 @@ impl NeighborList {
                     for ia in 0..na {
                         let i = a0 + ia;
                         let k0 = if a_owned { ia + 1 } else { na };
-                        let at = self.j.len();
                         let xi = x[i];
                         let (nx, ny, nz, nj) = (
                             &sc.nx[k0..len],
@@ -378,18 +373,13 @@ impl NeighborList {
                         // Compacted into scratch, so the list only grows by the hits.
                         let m = compact::below(r2, nj, loose, &mut sc.hits);
                         self.j.extend_from_slice(&sc.hits[..m]);
-                        self.row_begin[i] = at as u32;
-                        self.row_end[i] = (at + m) as u32;
+                        self.i.resize(self.j.len(), i as u32);
                     }
                 }
             }
         }
         // Padding, so the force pass may load whole groups of 8 past the last entry.
-        self.i.clear();
-        self.i.resize(self.j.len() + SLACK, 0);
-        for r in 0..n {
-            self.i[self.row_begin[r] as usize..self.row_end[r] as usize].fill(r as u32);
-        }
+        self.i.extend([0; SLACK]);
         self.j.extend([0; SLACK]);
     }
 }
@@ -419,8 +409,7 @@ pub fn accumulate<F: PairForce>(
     let mut bt = sc.batch();
     let g = Geometry {
         rc2: rc * rc,
-        length: bx.length,
-        half: bx.half(),
+        bx: *bx,
     };
     let e = Entries {
         i: &list.i,
@@ -481,13 +470,7 @@ fn fill(
 ) -> (usize, usize) {
     while k < end && m < cap {
         let (i, j) = (e.i[k], e.j[k]);
-        let (xi, xj) = (&x[i as usize], &x[j as usize]);
-        let mut d = [xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2]];
-        for c in 0..3 {
-            let up = (d[c] > g.half[c]) as u8 as f64;
-            let down = (d[c] < -g.half[c]) as u8 as f64;
-            d[c] = d[c] - up * g.length[c] + down * g.length[c];
-        }
+        let d = g.bx.min_image(&x[i as usize], &x[j as usize]);
         let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
         out.i[m] = i;
         out.j[m] = j;
@@ -696,11 +679,7 @@ mod tests {
         i.extend([0; SLACK]);
         j.extend([0; SLACK]);
         let e = Entries { i: &i, j: &j };
-        let g = Geometry {
-            rc2: 2.0,
-            length: l,
-            half: bx.half(),
-        };
+        let g = Geometry { rc2: 2.0, bx };
         // Both run to the end, emptying the batch whenever they return.
         let mut hits = Vec::new();
         for vector in [false, true] {

@@ -9,6 +9,7 @@
 //! Arrays the kernels read carry [`SLACK`] entries of padding, and masks act on results
 //! only: a masked load whose masked-off lanes reach past the data ran 4x slower here.
 
+use crate::domain::SimBox;
 #[cfg(target_arch = "x86_64")]
 use std::arch::x86_64::*;
 
@@ -39,11 +40,10 @@ pub struct Out<'a> {
 /// groups of 8.
 pub const SLACK: usize = 8;
 
-/// Cut-off and box for stage A: separations by [`crate::domain::SimBox::min_image`]'s rule.
+/// Cut-off and box for stage A: separations by [`SimBox::min_image`]'s rule.
 pub struct Geometry {
     pub rc2: f64,
-    pub length: [f64; 3],
-    pub half: [f64; 3],
+    pub bx: SimBox,
 }
 
 /// Stage A over list entries `k..end` while the batch has room for a group of 8 more:
@@ -71,9 +71,9 @@ pub unsafe fn fill(
     assert!(len >= cap && e.i.len() >= end + SLACK && e.j.len() >= end + SLACK);
     let base = x.as_ptr() as *const f64;
     let rc2 = _mm512_set1_pd(g.rc2);
-    let half = g.half.map(|h| _mm512_set1_pd(h));
-    let neg_half = g.half.map(|h| _mm512_set1_pd(-h));
-    let length = g.length.map(|l| _mm512_set1_pd(l));
+    let half = g.bx.half().map(|h| _mm512_set1_pd(h));
+    let neg_half = g.bx.half().map(|h| _mm512_set1_pd(-h));
+    let length = g.bx.length.map(|l| _mm512_set1_pd(l));
     let last = _mm256_set1_epi32(x.len() as i32 - 1);
     while k < end && m + 8 <= cap {
         let left = end - k;

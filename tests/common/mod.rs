@@ -178,13 +178,9 @@ fn scene_run(n: usize, dir: &Path, name: &str, text: &str, quiet: bool) -> (Path
     (out, report)
 }
 
-/// Final states of a scene run with the vector kernels on 1 rank, then with
-/// `DPD_PAR_SCALAR` on 1 and on 2 ranks: all three must be equal.
-pub fn vector_and_scalar_states(
-    dir: &Path,
-    scene: &Path,
-    steps: &str,
-) -> Vec<(Vec<u64>, Vec<u64>, Vec<i64>)> {
+/// Runs a scene with the vector kernels on 1 rank, then with `DPD_PAR_SCALAR` on 1 and on
+/// 2 ranks, and asserts that the three final states are equal.
+pub fn assert_vector_and_scalar_agree(dir: &Path, scene: &Path, steps: &str) {
     let mut states = Vec::new();
     for (tag, ranks, env) in [
         ("vector", 1, &[][..]),
@@ -209,5 +205,12 @@ pub fn vector_and_scalar_states(
         assert!(stdout(&o).contains(want), "{tag}: {}", stdout(&o));
         states.push(final_state_bits(&out));
     }
-    states
+    assert!(
+        states[0] == states[1],
+        "the vector kernels change the trajectory"
+    );
+    assert!(
+        states[1] == states[2],
+        "the scalar kernels differ on 2 ranks"
+    );
 }
