@@ -18,3 +18,4 @@ pub mod rng;
 pub mod run;
 pub mod sim;
 pub mod stats;
+pub mod timing;

@@ -17,6 +17,7 @@ use crate::physics::pair_loop::FORCE_LIMIT;
 use crate::progress::Progress;
 use crate::sim::{lowe_andersen_layout, Engine, Fault, SpeciesTable};
 use crate::stats::Estimate;
+use crate::timing::{self, Section};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -397,6 +398,7 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
     }
 
     // ---- the loop -------------------------------------------------------------------
+    engine.timers.reset();
     while engine.step < total_steps {
         engine.step(t);
         let step = engine.step;
@@ -505,8 +507,13 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
                 status[ST_TARGET] = target_state(&observer, rel).0 as i64;
             }
         }
+        engine.timers.lap(Section::Other);
     }
+    engine.timers.lap(Section::Other);
     let loop_seconds = progress.elapsed();
+    let mut per_rank = Vec::new();
+    t.gather_f64(&engine.timers.totals(), &mut per_rank);
+    let sections = timing::spread(&per_rank);
     let steps_done = engine.step - start_step;
 
     // ---- results ---------------------------------------------------------------------
@@ -533,6 +540,11 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
         io(out
             .file
             .set_attr_f64("/parameters", "particle_steps_per_second", rate))?;
+        for (name, s) in timing::NAMES.iter().zip(&sections) {
+            io(out
+                .file
+                .set_attr_f64("/parameters", &format!("seconds_{name}_max"), s[2]))?;
+        }
         io(out.file.set_attr_str(
             "/parameters",
             "status",
@@ -595,12 +607,32 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
                 "neighbour-list builds"
             }
         );
+        print_sections(&sections, t.size());
     }
     Ok(Summary {
         headlines: heads,
         wall_seconds: wall,
         interrupted,
     })
+}
+
+/// The time-by-section table: min, mean and max over ranks, and each mean's share.
+fn print_sections(sections: &[[f64; 3]; timing::SECTIONS], ranks: usize) {
+    let total: f64 = sections.iter().map(|s| s[1]).sum();
+    println!(
+        "time by section over the loop (s; min / mean / max over {ranks} rank(s), share of the mean):"
+    );
+    for (name, s) in timing::NAMES.iter().zip(sections) {
+        if s[2] > 0.0 {
+            println!(
+                "  {name:<11} {:>9.3} {:>9.3} {:>9.3}  {:>5.1} %",
+                s[0],
+                s[1],
+                s[2],
+                100.0 * s[1] / total.max(1e-12)
+            );
+        }
+    }
 }
 
 fn observe_spec(scene: &Scene, n_free: usize) -> ObserveSpec {

@@ -40,6 +40,7 @@ use crate::physics::pair_loop::{
     accumulate, CellList, NeighborList, Overflow, PairScratch, PairTables, FORCE_SCALE,
 };
 use crate::rng::PairRng;
+use crate::timing::{Section, Timers};
 
 /// The pair force of a scene, chosen once so the loop is monomorphic.
 pub enum PairKind {
@@ -120,6 +121,8 @@ pub struct Engine {
     pub rebuilds: u64,
     pub fault: Option<Fault>,
     la: Option<LoweState>,
+    /// Wall time per section of the step; the driver charges its own work to `Other`.
+    pub timers: Timers,
 }
 
 /// What the Lowe-Andersen step keeps between steps (see step 6).
@@ -184,6 +187,7 @@ impl Engine {
             rebuilds: 0,
             fault: None,
             la: None,
+            timers: Timers::default(),
         }
     }
 
@@ -287,7 +291,12 @@ impl Engine {
             self.bx.wrap(&mut self.p.x[i], &mut self.p.image[i]);
         }
         self.step += 1;
-        if self.list_expired(t) {
+        self.timers.lap(Section::Integrate);
+        let mut expired = [self.moved_too_far() as i64];
+        self.timers.lap(Section::Neighbour);
+        t.max_i64(&mut expired);
+        self.timers.lap(Section::Comm);
+        if expired[0] != 0 {
             self.rebuild(t);
         } else {
             let vt = if self.pair.needs_velocity() {
@@ -296,14 +305,17 @@ impl Engine {
                 None
             };
             self.halo.forward(t, &mut self.p.x, vt);
+            self.timers.lap(Section::Comm);
         }
         self.compute_forces(t);
         self.integrator
             .second_half(&mut self.p, &self.species.inv_mass, &self.species.frozen);
+        self.timers.lap(Section::Integrate);
         if self.la.is_some() {
             self.lowe_andersen_step(t);
         }
         self.check_finite();
+        self.timers.lap(Section::Integrate);
     }
 
     /// Step 4 with Lowe-Andersen: the cell columns this rank sweeps are gathered, every pair
@@ -360,6 +372,7 @@ impl Engine {
             },
         );
         la.work.find_pairs(&self.bx, self.rc);
+        self.timers.lap(Section::Neighbour);
         let tables = &self.tables;
         let overflow = match &self.pair {
             PairKind::Conservative(f) => la.work.pair_forces(f, |a, b| tables.a(a, b)),
@@ -378,7 +391,9 @@ impl Engine {
                 row[c] += la.work.acc[k][c];
             }
         }
+        self.timers.lap(Section::Pair);
         self.halo.reverse_sum(t, &la.ghost_acc, n, &mut self.acc);
+        self.timers.lap(Section::Comm);
         overflow
     }
 
@@ -394,7 +409,9 @@ impl Engine {
         la.ghost_v.resize(total - n, [0.0; 3]);
         la.impulse.iter_mut().for_each(|q| *q = [0.0; 3]);
         for px in 0..2 {
+            self.timers.lap(Section::Thermostat);
             self.halo.forward_ghosts(t, &p.v, &mut la.ghost_v, n);
+            self.timers.lap(Section::Comm);
             let (v, gv) = (&p.v, &la.ghost_v);
             la.work.load_v(|s| {
                 let s = s as usize;
@@ -419,8 +436,10 @@ impl Engine {
                     la.changed[s - n] = true;
                 }
             }
+            self.timers.lap(Section::Thermostat);
             self.halo
                 .reverse_changed(t, &la.ghost_v, &la.changed, n, &mut p.v);
+            self.timers.lap(Section::Comm);
         }
     }
 
@@ -447,21 +466,21 @@ impl Engine {
         }
     }
 
-    /// True on every rank when any owned particle anywhere moved more than skin/2.
-    fn list_expired(&self, t: &dyn Transport) -> bool {
-        let mut flag = [!self.built as i64];
-        if self.built {
-            let lim = 0.25 * self.skin * self.skin;
-            for (x, x0) in self.p.x[..self.p.n_local].iter().zip(&self.x_built) {
-                let d = self.bx.min_image(x, x0);
-                if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] >= lim {
-                    flag[0] = 1;
-                    break;
-                }
-            }
+    /// True when an owned particle moved more than skin/2 since the build (or there is no
+    /// build yet); the step's max-reduction makes it true on every rank.
+    fn moved_too_far(&self) -> bool {
+        if !self.built {
+            return true;
         }
-        t.max_i64(&mut flag);
-        flag[0] != 0
+        let lim = 0.25 * self.skin * self.skin;
+        // Whole chunks without an early exit, so the loop vectorises.
+        let x = &self.p.x[..self.p.n_local];
+        x.chunks(64).zip(self.x_built.chunks(64)).any(|(xs, x0s)| {
+            xs.iter().zip(x0s).fold(false, |far, (x, x0)| {
+                let d = self.bx.min_image(x, x0);
+                far | (d[0] * d[0] + d[1] * d[1] + d[2] * d[2] >= lim)
+            })
+        })
     }
 
     fn rebuild(&mut self, t: &dyn Transport) {
@@ -469,12 +488,15 @@ impl Engine {
         if let Some(lost) = self.halo.exchange(t, &mut self.p, &self.dec) {
             self.fault.get_or_insert(Fault::Lost(lost));
         }
+        self.timers.lap(Section::Comm);
         self.sort_owned();
         let (first, last) = (self.cells_column(1), self.cells_column(self.dec.ncx));
+        self.timers.lap(Section::Neighbour);
         self.halo.borders(t, &mut self.p, first, last);
         if self.pair.needs_velocity() {
             self.halo.forward(t, &mut self.p.vt, None);
         }
+        self.timers.lap(Section::Comm);
         // Lowe-Andersen scenes find their pairs in the thermostat's cells (step 4).
         if self.la.is_none() {
             self.build_list();
@@ -484,6 +506,7 @@ impl Engine {
         self.built = true;
         self.rebuilds += 1;
         self.mark_la_frames();
+        self.timers.lap(Section::Neighbour);
     }
 
     fn build_list(&mut self) {
@@ -542,6 +565,7 @@ impl Engine {
                 self.fault.get_or_insert(Fault::Overflow(o));
             }
             self.finish_forces();
+            self.timers.lap(Section::Pair);
             return;
         }
         let (cells, bx, rc, tables, p, acc) = (
@@ -563,6 +587,7 @@ impl Engine {
             self.fault.get_or_insert(Fault::Overflow(o));
         }
         self.finish_forces();
+        self.timers.lap(Section::Pair);
     }
 
     /// Fixed-point pair sums to forces, plus the body forces.

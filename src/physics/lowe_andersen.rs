@@ -161,6 +161,7 @@ pub struct LaWork {
     cand_i: Vec<u32>,
     cand_j: Vec<u32>,
     cand_end: [usize; 14],
+    hits: pair_simd::BlockHits,
     force_batch: ForceBatch,
 }
 
@@ -343,6 +344,7 @@ impl LaWork {
                     &cells,
                     &BLOCK_PAIRS,
                     rc2,
+                    &mut self.hits,
                     &mut self.pairs,
                     &mut self.seps,
                 )
@@ -446,8 +448,11 @@ impl LaWork {
                 let (lo, hi) = (lo as usize, hi as usize);
                 r2[k] = s[3];
                 a[k] = a_ij(species[lo], species[hi]);
-                id_lo[k] = id[lo];
-                id_hi[k] = id[hi];
+                if F::NEEDS_VELOCITY {
+                    // Only a thermostat's noise is keyed on the ids.
+                    id_lo[k] = id[lo];
+                    id_hi[k] = id[hi];
+                }
             }
             let batch = PairBatch {
                 r2,

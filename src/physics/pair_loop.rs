@@ -28,6 +28,22 @@ fn to_fixed(x: f64) -> i64 {
     ((x * FORCE_SCALE + ROUND_MAGIC).to_bits() as i64) - (ROUND_MAGIC.to_bits() as i64)
 }
 
+/// [`fixed_pair_force`] of the longest prefix of whole groups of eight pairs that are all in
+/// range, on AVX-512F (0 without it); returns the prefix length, the caller does the rest.
+#[inline(always)]
+pub fn fixed_forces_prefix(s: &[f64], d: [&[f64]; 3], q: [&mut [i64]; 3]) -> usize {
+    if !pair_simd::available() {
+        return 0;
+    }
+    // SAFETY: AVX-512F was detected.
+    #[cfg(target_arch = "x86_64")]
+    unsafe {
+        pair_simd::fixed_forces(s, d, q, FORCE_SCALE, ROUND_MAGIC, FORCE_LIMIT)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    0
+}
+
 /// The fixed-point force of one pair, `round(s d 2^32)` per component, or the largest
 /// component (NaN if not finite) when it is beyond [`FORCE_LIMIT`].
 #[inline(always)]
@@ -569,20 +585,11 @@ fn flush<F: PairForce>(
     force.f_over_r_batch(&batch, &mut bt.noise[..m], &mut bt.out[..m]);
     let exact = if simd {
         let [qx, qy, qz] = &mut bt.q;
-        // SAFETY: AVX-512F was detected.
-        #[cfg(target_arch = "x86_64")]
-        unsafe {
-            pair_simd::fixed_forces(
-                &bt.out[..m],
-                [&bt.dx[..m], &bt.dy[..m], &bt.dz[..m]],
-                [&mut qx[..m], &mut qy[..m], &mut qz[..m]],
-                FORCE_SCALE,
-                ROUND_MAGIC,
-                FORCE_LIMIT,
-            )
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        0
+        fixed_forces_prefix(
+            &bt.out[..m],
+            [&bt.dx[..m], &bt.dy[..m], &bt.dz[..m]],
+            [&mut qx[..m], &mut qy[..m], &mut qz[..m]],
+        )
     } else {
         0
     };

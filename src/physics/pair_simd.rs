@@ -87,7 +87,10 @@ pub unsafe fn fill(
             ))
         };
         let (iv, jv) = (load(e.i), load(e.j));
-        let (xi, xj) = both_columns(base, iv, jv, last);
+        let (xi, xj) = match owners(base, iv, e.i[k], e.i[k + 7]) {
+            Some(xi) => (xi, one_column(base, jv, last)),
+            None => both_columns(base, iv, jv, last),
+        };
         let d = [0usize, 1, 2].map(|c| {
             let d = _mm512_sub_pd(xi[c], xj[c]);
             let up = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(d, half[c]);
@@ -175,6 +178,41 @@ unsafe fn both_columns(
         (columns(base, iv), columns(base, jv))
     } else {
         (gather(base, iv), gather(base, jv))
+    }
+}
+
+/// x of the row owners `iv` when every lane holds `a` or `b` (a group of 8 list entries
+/// spans at most two rows, the usual case): two broadcasts and a blend, cheaper than a
+/// transpose. `a` and `b` must be valid indices.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline]
+unsafe fn owners(base: *const f64, iv: __m256i, a: u32, b: u32) -> Option<[__m512d; 3]> {
+    let is = |o: u32| {
+        _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(
+            iv,
+            _mm256_set1_epi32(o as i32),
+        ))) as u8
+    };
+    let (on_a, on_b) = (is(a), is(b));
+    if on_a | on_b != 0xff {
+        return None;
+    }
+    let (pa, pb) = (base.add(3 * a as usize), base.add(3 * b as usize));
+    Some([0usize, 1, 2].map(|c| {
+        _mm512_mask_blend_pd(on_a, _mm512_set1_pd(*pb.add(c)), _mm512_set1_pd(*pa.add(c)))
+    }))
+}
+
+/// [`columns`] of the particles at `at`, or [`gather`] when one is `last`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline]
+unsafe fn one_column(base: *const f64, at: __m256i, last: __m256i) -> [__m512d; 3] {
+    if _mm256_movemask_epi8(_mm256_cmpeq_epi32(at, last)) == 0 {
+        columns(base, at)
+    } else {
+        gather(base, at)
     }
 }
 
@@ -391,11 +429,52 @@ const COMBOS: Combos = {
     t
 };
 
+/// Four columns of 8 values as 8 records `[c0[k], c1[k], c2[k], c3[k]]`, two to a register,
+/// in record order: the 4x8 transpose.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline]
+unsafe fn records(c: [__m512d; 4]) -> [__m512d; 4] {
+    // t0 = [c0[0] c1[0] c0[2] c1[2] ...], t1 the odd k; t2, t3 the same for c2, c3.
+    let (t0, t1) = (
+        _mm512_unpacklo_pd(c[0], c[1]),
+        _mm512_unpackhi_pd(c[0], c[1]),
+    );
+    let (t2, t3) = (
+        _mm512_unpacklo_pd(c[2], c[3]),
+        _mm512_unpackhi_pd(c[2], c[3]),
+    );
+    // 128-bit lanes: u0 = [t0.0 t0.1 t2.0 t2.1], u1 = [t1.0 t1.1 t3.0 t3.1], u2, u3 the
+    // upper halves.
+    let (u0, u1) = (
+        _mm512_shuffle_f64x2::<0x44>(t0, t2),
+        _mm512_shuffle_f64x2::<0x44>(t1, t3),
+    );
+    let (u2, u3) = (
+        _mm512_shuffle_f64x2::<0xee>(t0, t2),
+        _mm512_shuffle_f64x2::<0xee>(t1, t3),
+    );
+    [
+        _mm512_shuffle_f64x2::<0x88>(u0, u1),
+        _mm512_shuffle_f64x2::<0xdd>(u0, u1),
+        _mm512_shuffle_f64x2::<0x88>(u2, u3),
+        _mm512_shuffle_f64x2::<0xdd>(u2, u3),
+    ]
+}
+
 /// The Lowe-Andersen thermostat's entries, each array with [`SLACK`] of padding.
 pub struct LaEntries<'a> {
     pub xs: [&'a [f64]; 3],
     pub id: &'a [u32],
     pub inv_m: &'a [f64],
+}
+
+/// Scratch of [`block_pairs`]: one block's pairs within rc between the passes, as packed
+/// entry indices (i | j << 32) and cell-pair numbers.
+#[derive(Default)]
+pub struct BlockHits {
+    ij: Vec<u64>,
+    pair: Vec<u64>,
 }
 
 /// Both Lowe-Andersen passes over one block of 2x2x2 cells of at most 8 entries each, in
@@ -404,8 +483,12 @@ pub struct LaEntries<'a> {
 /// appended in canonical orientation (lower id first, d recomputed as (x_lo - x_hi) +-
 /// (s_a - s_b)) unless both are frozen (`inv_m` sums to 0).
 ///
+/// Pass 1 tests the combinations (from a table, the cells in registers) and keeps the
+/// indices of those within rc; pass 2 runs on those alone (about one in six), by gathers.
+///
 /// # Safety
-/// The CPU must have AVX-512F; every cell at most 8 entries; `e`'s arrays padded.
+/// The CPU must have AVX-512F; every cell at most 8 entries; `e`'s arrays padded; at most
+/// 16 cell pairs.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,popcnt")]
 pub unsafe fn block_pairs(
@@ -413,10 +496,11 @@ pub unsafe fn block_pairs(
     cells: &[(usize, usize, [f64; 3]); 8],
     pairs: &[(usize, usize)],
     rc2: f64,
+    hits: &mut BlockHits,
     out_pairs: &mut Vec<[u32; 2]>,
     out_seps: &mut Vec<[f64; 4]>,
 ) {
-    assert!(cells.iter().all(|c| c.1 - c.0 <= 8));
+    assert!(cells.iter().all(|c| c.1 - c.0 <= 8) && pairs.len() <= 16);
     let top = cells.iter().map(|c| c.1).max().unwrap_or(0);
     assert!(e.xs.iter().all(|a| a.len() >= top + SLACK));
     assert!(e.id.len() >= top + SLACK && e.inv_m.len() >= top + SLACK);
@@ -424,21 +508,28 @@ pub unsafe fn block_pairs(
         .iter()
         .map(|&(a, b)| (cells[a].1 - cells[a].0) * (cells[b].1 - cells[b].0))
         .sum();
-    out_pairs.reserve(room + SLACK);
-    out_seps.reserve(room + SLACK);
-    let mut w = out_pairs.len();
-    assert_eq!(w, out_seps.len());
+    if hits.ij.len() < room + SLACK {
+        hits.ij.resize(room + SLACK, 0);
+        hits.pair.resize(room + SLACK, 0);
+    }
+    // Per cell pair p: s_a - s_b, and its negation (-r is the scalar code's -1.0 * r, bit for
+    // bit), as two registers of 8 per axis.
+    let mut rel = [[0.0f64; 16]; 3];
+    let mut neg = [[0.0f64; 16]; 3];
+    for (p, &(a, b)) in pairs.iter().enumerate() {
+        for c in 0..3 {
+            rel[c][p] = cells[a].2[c] - cells[b].2[c];
+            neg[c][p] = -rel[c][p];
+        }
+    }
     let (rc2, zero) = (_mm512_set1_pd(rc2), _mm512_setzero_pd());
-    for &(a, b) in pairs {
-        let (a0, a1, sa) = cells[a];
-        let (b0, b1, sb) = cells[b];
+    // Pass 1: the cut-off test.
+    let mut h = 0;
+    for (p, &(a, b)) in pairs.iter().enumerate() {
+        let (a0, a1, _) = cells[a];
+        let (b0, b1, _) = cells[b];
         let (na, nb) = (a1 - a0, b1 - b0);
-        let rel = [0usize, 1, 2].map(|c| sa[c] - sb[c]);
-        let (rel, neg_rel) = (
-            rel.map(|r| _mm512_set1_pd(r)),
-            // -r is the scalar code's -1.0 * r, bit for bit.
-            rel.map(|r| _mm512_set1_pd(-r)),
-        );
+        let r = [0usize, 1, 2].map(|c| _mm512_set1_pd(rel[c][p]));
         let (ti, tj, count) = if a == b {
             (
                 &COMBOS.self_i[na],
@@ -450,84 +541,115 @@ pub unsafe fn block_pairs(
         };
         let xa = [0usize, 1, 2].map(|c| _mm512_loadu_pd(e.xs[c].as_ptr().add(a0)));
         let xb = [0usize, 1, 2].map(|c| _mm512_loadu_pd(e.xs[c].as_ptr().add(b0)));
-        let ids = |at: usize| {
-            _mm512_cvtepu32_epi64(_mm256_loadu_si256(e.id.as_ptr().add(at) as *const __m256i))
-        };
-        let (ida, idb) = (ids(a0), ids(b0));
-        let (ima, imb) = (
-            _mm512_loadu_pd(e.inv_m.as_ptr().add(a0)),
-            _mm512_loadu_pd(e.inv_m.as_ptr().add(b0)),
-        );
         let (base_a, base_b) = (_mm512_set1_epi64(a0 as i64), _mm512_set1_epi64(b0 as i64));
+        let pv = _mm512_set1_epi64(p as i64);
         let mut q = 0;
         while q < count {
             let left = count - q;
             let lanes: u8 = if left >= 8 { 0xff } else { (1u8 << left) - 1 };
             let li = _mm512_cvtepu8_epi64(_mm_loadl_epi64(ti.as_ptr().add(q) as *const __m128i));
             let lj = _mm512_cvtepu8_epi64(_mm_loadl_epi64(tj.as_ptr().add(q) as *const __m128i));
-            let xi = [0usize, 1, 2].map(|c| _mm512_permutexvar_pd(li, xa[c]));
-            let xj = [0usize, 1, 2].map(|c| _mm512_permutexvar_pd(lj, xb[c]));
-            // Pass 1: the cut-off test.
-            let d = [0usize, 1, 2].map(|c| _mm512_add_pd(_mm512_sub_pd(xi[c], xj[c]), rel[c]));
+            let d = [0usize, 1, 2].map(|c| {
+                let xi = _mm512_permutexvar_pd(li, xa[c]);
+                let xj = _mm512_permutexvar_pd(lj, xb[c]);
+                _mm512_add_pd(_mm512_sub_pd(xi, xj), r[c])
+            });
             let r2 = _mm512_add_pd(
                 _mm512_add_pd(_mm512_mul_pd(d[0], d[0]), _mm512_mul_pd(d[1], d[1])),
                 _mm512_mul_pd(d[2], d[2]),
             );
             let hit = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(lanes, r2, rc2)
                 & _mm512_cmp_pd_mask::<_CMP_GT_OQ>(r2, zero);
-            // Pass 2: orientation by id, frozen pairs out, separation recomputed.
-            let swap = _mm512_cmpgt_epu64_mask(
-                _mm512_permutexvar_epi64(li, ida),
-                _mm512_permutexvar_epi64(lj, idb),
+            let packed = _mm512_or_si512(
+                _mm512_add_epi64(li, base_a),
+                _mm512_slli_epi64::<32>(_mm512_add_epi64(lj, base_b)),
             );
-            let (imi, imj) = (
-                _mm512_permutexvar_pd(li, ima),
-                _mm512_permutexvar_pd(lj, imb),
-            );
-            let im = _mm512_add_pd(
-                _mm512_mask_blend_pd(swap, imi, imj),
-                _mm512_mask_blend_pd(swap, imj, imi),
-            );
-            let keep = hit & _mm512_cmp_pd_mask::<_CMP_NEQ_UQ>(im, zero);
-            let ds = [0usize, 1, 2].map(|c| {
-                _mm512_add_pd(
-                    _mm512_sub_pd(
-                        _mm512_mask_blend_pd(swap, xi[c], xj[c]),
-                        _mm512_mask_blend_pd(swap, xj[c], xi[c]),
-                    ),
-                    _mm512_mask_blend_pd(swap, rel[c], neg_rel[c]),
-                )
-            });
-            let r2s = _mm512_add_pd(
-                _mm512_add_pd(_mm512_mul_pd(ds[0], ds[0]), _mm512_mul_pd(ds[1], ds[1])),
-                _mm512_mul_pd(ds[2], ds[2]),
-            );
-            let (ia, ja) = (_mm512_add_epi64(li, base_a), _mm512_add_epi64(lj, base_b));
-            let (lo, hi) = (
-                _mm512_mask_blend_epi64(swap, ia, ja),
-                _mm512_mask_blend_epi64(swap, ja, ia),
-            );
-            // [lo, hi] as two u32, lo at the lower address.
-            let packed = _mm512_or_si512(lo, _mm512_slli_epi64::<32>(hi));
             _mm512_storeu_si512(
-                out_pairs.as_mut_ptr().add(w) as *mut __m512i,
-                _mm512_maskz_compress_epi64(keep, packed),
+                hits.ij.as_mut_ptr().add(h) as *mut __m512i,
+                _mm512_maskz_compress_epi64(hit, packed),
             );
-            let mut cols = [[0.0f64; 8]; 4];
-            for (col, v) in cols.iter_mut().zip([ds[0], ds[1], ds[2], r2s]) {
-                _mm512_storeu_pd(col.as_mut_ptr(), _mm512_maskz_compress_pd(keep, v));
-            }
-            let kept = keep.count_ones() as usize;
-            let dst = out_seps.as_mut_ptr().add(w);
-            let [c0, c1, c2, c3] = &cols;
-            for (r, (((&a, &b), &c), &d)) in
-                c0.iter().zip(c1).zip(c2).zip(c3).take(kept).enumerate()
-            {
-                *dst.add(r) = [a, b, c, d];
-            }
-            w += kept;
+            _mm512_storeu_si512(hits.pair.as_mut_ptr().add(h) as *mut __m512i, pv);
+            h += hit.count_ones() as usize;
             q += 8;
         }
+    }
+    // Pass 2: orientation by id, frozen pairs out, separation recomputed.
+    out_pairs.reserve(h + SLACK);
+    out_seps.reserve(h + SLACK);
+    let mut w = out_pairs.len();
+    assert_eq!(w, out_seps.len());
+    let load16 = |t: &[[f64; 16]; 3]| {
+        [0usize, 1, 2].map(|c| {
+            (
+                _mm512_loadu_pd(t[c].as_ptr()),
+                _mm512_loadu_pd(t[c].as_ptr().add(8)),
+            )
+        })
+    };
+    let (rel, neg) = (load16(&rel), load16(&neg));
+    let low = _mm512_set1_epi64(0xffff_ffff);
+    let mut g = 0;
+    while g < h {
+        let left = h - g;
+        let lanes: u8 = if left >= 8 { 0xff } else { (1u8 << left) - 1 };
+        let packed = _mm512_loadu_si512(hits.ij.as_ptr().add(g) as *const __m512i);
+        let pv = _mm512_loadu_si512(hits.pair.as_ptr().add(g) as *const __m512i);
+        let (iv, jv) = (
+            _mm512_and_si512(packed, low),
+            _mm512_srli_epi64::<32>(packed),
+        );
+        let gather =
+            |at: __m512i, a: &[f64]| _mm512_mask_i64gather_pd::<8>(zero, lanes, at, a.as_ptr());
+        let xi = [0usize, 1, 2].map(|c| gather(iv, e.xs[c]));
+        let xj = [0usize, 1, 2].map(|c| gather(jv, e.xs[c]));
+        let ids = |at: __m512i| {
+            _mm512_cvtepu32_epi64(_mm512_mask_i64gather_epi32::<4>(
+                _mm256_setzero_si256(),
+                lanes,
+                at,
+                e.id.as_ptr() as *const i32,
+            ))
+        };
+        let swap = _mm512_cmpgt_epu64_mask(ids(iv), ids(jv));
+        let (imi, imj) = (gather(iv, e.inv_m), gather(jv, e.inv_m));
+        let im = _mm512_add_pd(
+            _mm512_mask_blend_pd(swap, imi, imj),
+            _mm512_mask_blend_pd(swap, imj, imi),
+        );
+        let keep = lanes & _mm512_cmp_pd_mask::<_CMP_NEQ_UQ>(im, zero);
+        let ds = [0usize, 1, 2].map(|c| {
+            let r = _mm512_permutex2var_pd(rel[c].0, pv, rel[c].1);
+            let nr = _mm512_permutex2var_pd(neg[c].0, pv, neg[c].1);
+            _mm512_add_pd(
+                _mm512_sub_pd(
+                    _mm512_mask_blend_pd(swap, xi[c], xj[c]),
+                    _mm512_mask_blend_pd(swap, xj[c], xi[c]),
+                ),
+                _mm512_mask_blend_pd(swap, r, nr),
+            )
+        });
+        let r2s = _mm512_add_pd(
+            _mm512_add_pd(_mm512_mul_pd(ds[0], ds[0]), _mm512_mul_pd(ds[1], ds[1])),
+            _mm512_mul_pd(ds[2], ds[2]),
+        );
+        let (lo, hi) = (
+            _mm512_mask_blend_epi64(swap, iv, jv),
+            _mm512_mask_blend_epi64(swap, jv, iv),
+        );
+        // [lo, hi] as two u32, lo at the lower address.
+        let out = _mm512_or_si512(lo, _mm512_slli_epi64::<32>(hi));
+        _mm512_storeu_si512(
+            out_pairs.as_mut_ptr().add(w) as *mut __m512i,
+            _mm512_maskz_compress_epi64(keep, out),
+        );
+        let c = [ds[0], ds[1], ds[2], r2s].map(|v| _mm512_maskz_compress_pd(keep, v));
+        // All 8 records stored whole (the capacity has SLACK); only `kept` count.
+        let dst = out_seps.as_mut_ptr().add(w) as *mut f64;
+        for (q, rec) in records(c).into_iter().enumerate() {
+            _mm512_storeu_pd(dst.add(8 * q), rec);
+        }
+        w += keep.count_ones() as usize;
+        g += 8;
     }
     // SAFETY: every slot below w was written above, within the reserved capacity.
     out_pairs.set_len(w);
