@@ -233,39 +233,47 @@ impl LaWork {
                 }
             }
         }
-        self.x.clear();
-        self.id.clear();
-        self.species.clear();
-        self.inv_m.clear();
-        self.inv_m_mu.clear();
-        self.body.clear();
-        self.src.clear();
-        self.col.clear();
+        // Sized once, then written by index (pushes to nine arrays cost a third more).
+        let n = self.order.len();
+        self.x.resize(n, [0.0; 3]);
+        self.id.resize(n, 0);
+        self.species.resize(n, 0);
+        self.inv_m.resize(n, 0.0);
+        self.inv_m_mu.resize(n, 0.0);
+        self.body.resize(n, 0);
+        self.src.resize(n, 0);
+        self.col.resize(n, 0);
+        for v in self.xs.iter_mut() {
+            v.resize(n + SLACK, 0.0);
+        }
+        self.id_pad.resize(n + SLACK, 0);
+        self.inv_m_pad.resize(n + SLACK, 0.0);
         self.col_shift.clear();
         self.col_shift.resize(ncols, 0.0);
-        for &k in &self.order {
+        for (e, &k) in self.order.iter().enumerate() {
             let c = &copies[k as usize];
             let (x, species, im, im_mu, body) = get(c.src);
-            self.x.push(x);
-            self.id.push(c.id);
-            self.species.push(species);
-            self.inv_m.push(im);
-            self.inv_m_mu.push(im_mu);
-            self.body.push(body);
-            self.src.push(c.src);
-            self.col.push(c.col as u16);
+            self.x[e] = x;
+            for (a, xs) in self.xs.iter_mut().enumerate() {
+                xs[e] = x[a];
+            }
+            self.id[e] = c.id;
+            self.id_pad[e] = c.id;
+            self.species[e] = species;
+            self.inv_m[e] = im;
+            self.inv_m_pad[e] = im;
+            self.inv_m_mu[e] = im_mu;
+            self.body[e] = body;
+            self.src[e] = c.src;
+            self.col[e] = c.col as u16;
             self.col_shift[c.col] = c.x_shift;
         }
-        for (a, xs) in self.xs.iter_mut().enumerate() {
-            xs.clear();
-            xs.extend(self.x.iter().map(|x| x[a]));
-            xs.extend([0.0; SLACK]);
+        // The padding the vector passes may load.
+        for xs in self.xs.iter_mut() {
+            xs[n..].fill(0.0);
         }
-        self.id_pad.clear();
-        self.id_pad.extend(self.id.iter().chain(&[0; SLACK]));
-        self.inv_m_pad.clear();
-        self.inv_m_pad
-            .extend(self.inv_m.iter().chain(&[0.0; SLACK]));
+        self.id_pad[n..].fill(0);
+        self.inv_m_pad[n..].fill(0.0);
     }
 
     /// Velocities of every entry from its source.
@@ -519,16 +527,21 @@ impl LoweAndersen {
     /// Philox words of every recorded pair: acceptance and Gaussian depend on the pair and
     /// the step only, so they are drawn once for both phases.
     pub fn draw(&self, w: &mut LaWork, step: u64) {
-        w.id_lo.clear();
-        w.id_hi.clear();
-        for &[lo, hi] in &w.pairs {
-            w.id_lo.push(w.id[lo as usize]);
-            w.id_hi.push(w.id[hi as usize]);
+        let n = w.pairs.len();
+        // Every slot is written below: grown when short, never cleared (a memset of the
+        // whole array cost 2 % of the step).
+        for v in [&mut w.id_lo, &mut w.id_hi] {
+            v.resize(v.len().max(n), 0);
         }
-        w.bits.clear();
-        w.bits.resize(w.pairs.len(), [0; 4]);
+        w.bits.resize(w.bits.len().max(n), [0; 4]);
+        let (id_lo, id_hi, id) = (&mut w.id_lo[..n], &mut w.id_hi[..n], &w.id);
+        for (k, &[lo, hi]) in w.pairs.iter().enumerate() {
+            id_lo[k] = id[lo as usize];
+            id_hi[k] = id[hi as usize];
+        }
+        let (id_lo, id_hi) = (&w.id_lo[..n], &w.id_hi[..n]);
         self.rng
-            .bits_batch(step, Purpose::LoweAccept, &w.id_lo, &w.id_hi, &mut w.bits);
+            .bits_batch(step, Purpose::LoweAccept, id_lo, id_hi, &mut w.bits[..n]);
     }
 
     /// The exchanges of the four colours of x-parity `px`, in the recorded order (after
