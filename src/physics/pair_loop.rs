@@ -316,7 +316,10 @@ impl NeighborList {
                             sc.nz.extend(xs.iter().map(|p| p[2] + s[2]));
                             sc.nj.extend(b0 as u32..b1 as u32);
                         };
-                    push_cell(sc, (a0, a1), [0.0; 3]);
+                    // Cells next to each other in memory with one shift (the same column,
+                    // z running -1..1) are copied as one range: the same buffer, a third
+                    // of the calls.
+                    let mut run = ((a0, a1), [0.0; 3]);
                     for &(dx, dy, dz) in HALF_SHELL.iter() {
                         if !a_owned && dx == 0 {
                             continue;
@@ -332,10 +335,16 @@ impl NeighborList {
                         };
                         let sy = periodic_shift(by, ncy, bx.length[1]);
                         let sz = periodic_shift(bz, ncz, bx.length[2]);
-                        let by = by.rem_euclid(ncy as i32) as usize;
-                        let bz = bz.rem_euclid(ncz as i32) as usize;
-                        push_cell(sc, cells.range((bcx * ncy + by) * ncz + bz), [sx, sy, sz]);
+                        let (by, bz) = (wrap_cell(by, ncy), wrap_cell(bz, ncz));
+                        let (b0, b1) = cells.range((bcx * ncy + by) * ncz + bz);
+                        if b0 == run.0 .1 && [sx, sy, sz] == run.1 {
+                            run.0 .1 = b1;
+                        } else {
+                            push_cell(sc, run.0, run.1);
+                            run = ((b0, b1), [sx, sy, sz]);
+                        }
                     }
+                    push_cell(sc, run.0, run.1);
                     let na = a1 - a0;
                     if simd {
                         let len = sc.nj.len();
@@ -456,6 +465,20 @@ pub fn accumulate<F: PairForce>(
     flush(force, &mut bt, m, tables, simd, p, acc, &mut overflow);
     sc.batch = Some(bt);
     overflow
+}
+
+/// A neighbour cell index `raw` (-1..=n) wrapped into 0..n: a compare, not `rem_euclid`,
+/// whose integer division was a fifth of the list build's loop.
+#[inline(always)]
+fn wrap_cell(raw: i32, n: usize) -> usize {
+    let n = n as i32;
+    (if raw < 0 {
+        raw + n
+    } else if raw >= n {
+        raw - n
+    } else {
+        raw
+    }) as usize
 }
 
 /// Shift that carries a neighbour cell index `raw` (possibly -1 or n) across the periodic
