@@ -144,9 +144,12 @@ pub struct LaWork {
     pub pairs: Vec<[u32; 2]>,
     pub seps: Vec<[f64; 4]>,
     pub colour_start: [usize; 9],
-    bits: Vec<[u32; 4]>,
+    /// The accepted pairs of this step, in sweep order: (pair, Philox words 0 and 1).
+    accepted: Vec<(u32, [u32; 2])>,
+    // One chunk of the draw: ids and Philox words.
     id_lo: Vec<u32>,
     id_hi: Vec<u32>,
+    bits: Vec<[u32; 4]>,
     /// Fixed-point pair forces per entry.
     pub acc: Vec<[i64; 3]>,
     /// Positions again, one array per axis, ids and 1/m, each with [`SLACK`] of padding
@@ -524,41 +527,51 @@ impl LoweAndersen {
         }
     }
 
-    /// Philox words of every recorded pair: acceptance and Gaussian depend on the pair and
-    /// the step only, so they are drawn once for both phases.
+    /// Philox words of every recorded pair: acceptance (word 2) and Gaussian (words 0, 1)
+    /// depend on the pair and the step only, so they are drawn once for both phases. Drawn a
+    /// chunk at a time (it stays in L1), keeping the accepted pairs alone (Gamma dt of them).
     pub fn draw(&self, w: &mut LaWork, step: u64) {
-        let n = w.pairs.len();
-        // Every slot is written below: grown when short, never cleared (a memset of the
-        // whole array cost 2 % of the step).
+        const CHUNK: usize = 1024;
         for v in [&mut w.id_lo, &mut w.id_hi] {
-            v.resize(v.len().max(n), 0);
+            v.resize(CHUNK, 0);
         }
-        w.bits.resize(w.bits.len().max(n), [0; 4]);
-        let (id_lo, id_hi, id) = (&mut w.id_lo[..n], &mut w.id_hi[..n], &w.id);
-        for (k, &[lo, hi]) in w.pairs.iter().enumerate() {
-            id_lo[k] = id[lo as usize];
-            id_hi[k] = id[hi as usize];
+        w.bits.resize(CHUNK, [0; 4]);
+        w.accepted.clear();
+        for (c, pairs) in w.pairs.chunks(CHUNK).enumerate() {
+            let n = pairs.len();
+            let (id_lo, id_hi, id) = (&mut w.id_lo[..n], &mut w.id_hi[..n], &w.id);
+            for (k, &[lo, hi]) in pairs.iter().enumerate() {
+                id_lo[k] = id[lo as usize];
+                id_hi[k] = id[hi as usize];
+            }
+            let bits = &mut w.bits[..n];
+            self.rng
+                .bits_batch(step, Purpose::LoweAccept, id_lo, id_hi, bits);
+            for (k, b) in bits.iter().enumerate() {
+                if (b[2] as u64) < self.threshold {
+                    w.accepted.push(((c * CHUNK + k) as u32, [b[0], b[1]]));
+                }
+            }
         }
-        let (id_lo, id_hi) = (&w.id_lo[..n], &w.id_hi[..n]);
-        self.rng
-            .bits_batch(step, Purpose::LoweAccept, id_lo, id_hi, &mut w.bits[..n]);
     }
 
     /// The exchanges of the four colours of x-parity `px`, in the recorded order (after
     /// [`LaWork::find_pairs`] and [`LoweAndersen::draw`]). Adds the momentum given to each
     /// frozen body to `impulse`. Returns the number of exchanges.
     pub fn sweep(&self, w: &mut LaWork, px: usize, impulse: &mut [[f64; 3]]) -> u64 {
-        let mut n = 0;
-        for k in w.colour_start[4 * px]..w.colour_start[4 * px + 4] {
-            let bits = w.bits[k];
-            if bits[2] as u64 >= self.threshold {
-                continue;
-            }
+        let (from, to) = (
+            w.colour_start[4 * px] as u32,
+            w.colour_start[4 * px + 4] as u32,
+        );
+        let a = w.accepted.partition_point(|e| e.0 < from);
+        let b = w.accepted.partition_point(|e| e.0 < to);
+        for q in a..b {
+            let (k, bits) = w.accepted[q];
+            let k = k as usize;
             let (lo, hi) = (w.pairs[k][0] as usize, w.pairs[k][1] as usize);
             self.exchange(w, lo, hi, w.seps[k], bits, impulse);
-            n += 1;
         }
-        n
+        (b - a) as u64
     }
 
     /// One accepted exchange; `sep` = (d, r^2) from the lower-id entry `lo` to `hi`.
@@ -569,7 +582,7 @@ impl LoweAndersen {
         lo: usize,
         hi: usize,
         sep: [f64; 4],
-        bits: [u32; 4],
+        bits: [u32; 2],
         impulse: &mut [[f64; 3]],
     ) {
         let (im_lo, im_hi) = (w.inv_m[lo], w.inv_m[hi]);
