@@ -139,11 +139,13 @@ pub struct LaWork {
     cell_of: Vec<u32>,
     order: Vec<u32>,
     cursor: Vec<u32>,
-    /// The pairs within rc in sweep order (lower id first), their separation (d, r^2),
-    /// where each colour starts, and their Philox words.
+    /// The pairs within rc in sweep order (lower id first), the periodic shift of each
+    /// ([`LaWork::separation`]), and where each colour starts.
     pub pairs: Vec<[u32; 2]>,
-    pub seps: Vec<[f64; 4]>,
+    pub shifts: Vec<u8>,
     pub colour_start: [usize; 9],
+    /// Per axis, the shift values a code stands for: +0, -0, +L, -L.
+    shift_values: [[f64; 4]; 3],
     /// The accepted pairs of this step, in sweep order: (pair, Philox words 0 and 1).
     accepted: Vec<(u32, [u32; 2])>,
     // One chunk of the draw: ids and Philox words.
@@ -171,6 +173,7 @@ pub struct LaWork {
 /// Scratch of [`LaWork::pair_forces`]: one batch for the evaluator.
 #[derive(Default)]
 struct ForceBatch {
+    sep: Vec<[f64; 4]>,
     r2: Vec<f64>,
     /// Zero: the conservative force reads no velocities.
     dd: Vec<f64>,
@@ -179,6 +182,41 @@ struct ForceBatch {
     hi: Vec<u32>,
     out: Vec<f64>,
     noise: Vec<f64>,
+}
+
+/// The code of a pair's shift, two bits an axis indexing `values` (+0, -0, +L, -L; zeros
+/// told apart by sign). Cell shifts are 0 or one box length an axis, so nothing else
+/// occurs. The code of the negated shift is this one with the low bit of each axis flipped
+/// ([`NEGATE_SHIFT`]).
+#[inline]
+pub fn shift_code(s: [f64; 3], values: &[[f64; 4]; 3]) -> u8 {
+    let mut code = 0;
+    for a in 0..3 {
+        let (v, l) = (s[a], values[a][2]);
+        let k = if v == 0.0 {
+            v.is_sign_negative() as u8
+        } else if v == l {
+            2
+        } else if v == -l {
+            3
+        } else {
+            panic!("Lowe-Andersen cell shift {v} is not 0 or +-{l}")
+        };
+        code |= k << (2 * a);
+    }
+    code
+}
+
+/// XOR with a shift code: the code of the negated shift.
+pub const NEGATE_SHIFT: u8 = 0b01_01_01;
+
+/// [`LaWork::separation`] from its parts.
+#[inline(always)]
+fn separation(x: &[[f64; 3]], [lo, hi]: [u32; 2], code: u8, values: &[[f64; 4]; 3]) -> [f64; 4] {
+    let (xl, xh) = (x[lo as usize], x[hi as usize]);
+    let c = code as usize;
+    let d = [0usize, 1, 2].map(|a| (xl[a] - xh[a]) + values[a][(c >> (2 * a)) & 3]);
+    [d[0], d[1], d[2], d[0] * d[0] + d[1] * d[1] + d[2] * d[2]]
 }
 
 /// One copy offered to [`LaWork::fill`].
@@ -292,7 +330,8 @@ impl LaWork {
     pub fn find_pairs(&mut self, bx: &SimBox, rc: f64) {
         let rc2 = rc * rc;
         self.pairs.clear();
-        self.seps.clear();
+        self.shifts.clear();
+        self.shift_values = bx.length.map(|l| [0.0, -0.0, l, -l]);
         let (ny, nz) = (self.ny, self.nz);
         for colour in 0..8 {
             self.colour_start[colour] = self.pairs.len();
@@ -355,9 +394,10 @@ impl LaWork {
                     &cells,
                     &BLOCK_PAIRS,
                     rc2,
+                    &self.shift_values,
                     &mut self.hits,
                     &mut self.pairs,
-                    &mut self.seps,
+                    &mut self.shifts,
                 )
             };
             return;
@@ -403,7 +443,7 @@ impl LaWork {
             let rel = [sa[0] - sb[0], sa[1] - sb[1], sa[2] - sb[2]];
             // Pass 2: canonical orientation (lower id first), separation recomputed the
             // same way, frozen-frozen pairs dropped.
-            let (x, id, inv_m) = (&self.x[..], &self.id[..], &self.inv_m[..]);
+            let (id, inv_m) = (&self.id[..], &self.inv_m[..]);
             let to = self.cand_end[p];
             for (&i, &j) in self.cand_i[from..to].iter().zip(&self.cand_j[from..to]) {
                 let (i, j) = (i as usize, j as usize);
@@ -413,18 +453,19 @@ impl LaWork {
                     continue;
                 }
                 let sign = if swap { -1.0 } else { 1.0 };
-                let (xl, xh) = (x[lo], x[hi]);
-                let d = [
-                    (xl[0] - xh[0]) + sign * rel[0],
-                    (xl[1] - xh[1]) + sign * rel[1],
-                    (xl[2] - xh[2]) + sign * rel[2],
-                ];
                 self.pairs.push([lo as u32, hi as u32]);
-                self.seps
-                    .push([d[0], d[1], d[2], d[0] * d[0] + d[1] * d[1] + d[2] * d[2]]);
+                self.shifts
+                    .push(shift_code(rel.map(|r| sign * r), &self.shift_values));
             }
             from = to;
         }
+    }
+
+    /// (d, r^2) of recorded pair `k`: d = (x_lo - x_hi) + s, s its periodic shift (+-(s_a -
+    /// s_b) of its cells), the very operations of the pair search, so the bits it tested.
+    #[inline(always)]
+    pub fn separation(&self, k: usize) -> [f64; 4] {
+        separation(&self.x, self.pairs[k], self.shifts[k], &self.shift_values)
     }
 
     /// Pair forces of the recorded pairs in fixed point, into `acc` (one row per entry).
@@ -446,9 +487,19 @@ impl LaWork {
         }
         f.lo.resize(BATCH, 0);
         f.hi.resize(BATCH, 0);
+        f.sep.resize(BATCH, [0.0; 4]);
         let (id, species, acc) = (&self.id[..], &self.species[..], &mut self.acc[..]);
-        for (pairs, seps) in self.pairs.chunks(BATCH).zip(self.seps.chunks(BATCH)) {
+        for (c, pairs) in self.pairs.chunks(BATCH).enumerate() {
             let n = pairs.len();
+            for (k, s) in f.sep[..n].iter_mut().enumerate() {
+                *s = separation(
+                    &self.x,
+                    pairs[k],
+                    self.shifts[c * BATCH + k],
+                    &self.shift_values,
+                );
+            }
+            let seps = &f.sep[..n];
             let (r2, a, id_lo, id_hi) = (
                 &mut f.r2[..n],
                 &mut f.a[..n],
@@ -569,7 +620,7 @@ impl LoweAndersen {
             let (k, bits) = w.accepted[q];
             let k = k as usize;
             let (lo, hi) = (w.pairs[k][0] as usize, w.pairs[k][1] as usize);
-            self.exchange(w, lo, hi, w.seps[k], bits, impulse);
+            self.exchange(w, lo, hi, w.separation(k), bits, impulse);
         }
         (b - a) as u64
     }
@@ -635,6 +686,21 @@ mod tests {
     use crate::rng::test_lcg as lcg;
 
     #[test]
+    fn shift_codes_tell_signed_zeros_and_lengths_apart() {
+        let values = [4.0, 5.0, 6.0].map(|l: f64| [0.0, -0.0, l, -l]);
+        let c = shift_code([-0.0, 5.0, -6.0], &values);
+        assert_eq!(c, 1 | 2 << 2 | 3 << 4);
+        let back = [0, 1, 2].map(|a| values[a][(c as usize >> (2 * a)) & 3]);
+        assert_eq!(
+            back.map(f64::to_bits),
+            [-0.0f64, 5.0, -6.0].map(f64::to_bits)
+        );
+        let neg = shift_code([0.0, -5.0, 6.0], &values);
+        assert_eq!(neg, c ^ NEGATE_SHIFT);
+        assert!(std::panic::catch_unwind(|| shift_code([2.0, 0.0, 0.0], &values)).is_err());
+    }
+
+    #[test]
     fn block_pairs_cover_every_home_pair_once() {
         // Every ordered cell offset couple with a home corner of 0 appears exactly once,
         // up to swapping.
@@ -685,8 +751,7 @@ mod tests {
                 (x[s as usize], 0, im, im, u16::MAX)
             });
             w.find_pairs(&bx, 1.0);
-            let seps: Vec<[u64; 4]> = w.seps.iter().map(|s| s.map(f64::to_bits)).collect();
-            found.push((w.pairs.clone(), seps, w.colour_start));
+            found.push((w.pairs.clone(), w.shifts.clone(), w.colour_start));
         }
         assert!(found[0].0.len() > 100);
         assert!(found[0] == found[1], "vector and scalar pair search differ");
@@ -746,7 +811,7 @@ mod tests {
         for (k, &[lo, hi]) in w.pairs.iter().enumerate() {
             let key = (w.id[lo as usize], w.id[hi as usize]);
             let want = within[&key];
-            let got = w.seps[k];
+            let got = w.separation(k);
             for c in 0..4 {
                 assert_eq!(got[c].to_bits(), want[c].to_bits(), "pair {key:?}");
             }

@@ -10,6 +10,7 @@
 //! only: a masked load whose masked-off lanes reach past the data ran 4x slower here.
 
 use crate::domain::SimBox;
+use crate::physics::lowe_andersen::{shift_code, NEGATE_SHIFT};
 #[cfg(target_arch = "x86_64")]
 use std::arch::x86_64::*;
 
@@ -429,39 +430,6 @@ const COMBOS: Combos = {
     t
 };
 
-/// Four columns of 8 values as 8 records `[c0[k], c1[k], c2[k], c3[k]]`, two to a register,
-/// in record order: the 4x8 transpose.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-#[inline]
-unsafe fn records(c: [__m512d; 4]) -> [__m512d; 4] {
-    // t0 = [c0[0] c1[0] c0[2] c1[2] ...], t1 the odd k; t2, t3 the same for c2, c3.
-    let (t0, t1) = (
-        _mm512_unpacklo_pd(c[0], c[1]),
-        _mm512_unpackhi_pd(c[0], c[1]),
-    );
-    let (t2, t3) = (
-        _mm512_unpacklo_pd(c[2], c[3]),
-        _mm512_unpackhi_pd(c[2], c[3]),
-    );
-    // 128-bit lanes: u0 = [t0.0 t0.1 t2.0 t2.1], u1 = [t1.0 t1.1 t3.0 t3.1], u2, u3 the
-    // upper halves.
-    let (u0, u1) = (
-        _mm512_shuffle_f64x2::<0x44>(t0, t2),
-        _mm512_shuffle_f64x2::<0x44>(t1, t3),
-    );
-    let (u2, u3) = (
-        _mm512_shuffle_f64x2::<0xee>(t0, t2),
-        _mm512_shuffle_f64x2::<0xee>(t1, t3),
-    );
-    [
-        _mm512_shuffle_f64x2::<0x88>(u0, u1),
-        _mm512_shuffle_f64x2::<0xdd>(u0, u1),
-        _mm512_shuffle_f64x2::<0x88>(u2, u3),
-        _mm512_shuffle_f64x2::<0xdd>(u2, u3),
-    ]
-}
-
 /// The Lowe-Andersen thermostat's entries, each array with [`SLACK`] of padding.
 pub struct LaEntries<'a> {
     pub xs: [&'a [f64]; 3],
@@ -480,8 +448,9 @@ pub struct BlockHits {
 /// Both Lowe-Andersen passes over one block of 2x2x2 cells of at most 8 entries each, in
 /// the scalar code's order: for each cell pair (a, b) of `pairs`, the combinations (i in a,
 /// j in b; j > i when a == b) with 0 < r^2 < rc2, d = (x_i - x_j) + (s_a - s_b); each is
-/// appended in canonical orientation (lower id first, d recomputed as (x_lo - x_hi) +-
-/// (s_a - s_b)) unless both are frozen (`inv_m` sums to 0).
+/// appended in canonical orientation (lower id first) with the code of its shift +-(s_a -
+/// s_b) in `values` ([`crate::physics::lowe_andersen::shift_code`]) unless both are frozen
+/// (`inv_m` sums to 0).
 ///
 /// Pass 1 tests the combinations (from a table, the cells in registers) and keeps the
 /// indices of those within rc; pass 2 runs on those alone (about one in six), by gathers.
@@ -496,9 +465,10 @@ pub unsafe fn block_pairs(
     cells: &[(usize, usize, [f64; 3]); 8],
     pairs: &[(usize, usize)],
     rc2: f64,
+    values: &[[f64; 4]; 3],
     hits: &mut BlockHits,
     out_pairs: &mut Vec<[u32; 2]>,
-    out_seps: &mut Vec<[f64; 4]>,
+    out_shifts: &mut Vec<u8>,
 ) {
     assert!(cells.iter().all(|c| c.1 - c.0 <= 8) && pairs.len() <= 16);
     let top = cells.iter().map(|c| c.1).max().unwrap_or(0);
@@ -512,15 +482,16 @@ pub unsafe fn block_pairs(
         hits.ij.resize(room + SLACK, 0);
         hits.pair.resize(room + SLACK, 0);
     }
-    // Per cell pair p: s_a - s_b, and its negation (-r is the scalar code's -1.0 * r, bit for
-    // bit), as two registers of 8 per axis.
+    // Per cell pair p: s_a - s_b, and the codes of it and of its negation (-1.0 * r, as
+    // the scalar code writes it), 16 slots each.
     let mut rel = [[0.0f64; 16]; 3];
-    let mut neg = [[0.0f64; 16]; 3];
+    let (mut code_pos, mut code_neg) = ([0i64; 16], [0i64; 16]);
     for (p, &(a, b)) in pairs.iter().enumerate() {
         for c in 0..3 {
             rel[c][p] = cells[a].2[c] - cells[b].2[c];
-            neg[c][p] = -rel[c][p];
         }
+        let code = shift_code([rel[0][p], rel[1][p], rel[2][p]], values);
+        (code_pos[p], code_neg[p]) = (code as i64, (code ^ NEGATE_SHIFT) as i64);
     }
     let (rc2, zero) = (_mm512_set1_pd(rc2), _mm512_setzero_pd());
     // Pass 1: the cut-off test.
@@ -573,20 +544,18 @@ pub unsafe fn block_pairs(
             q += 8;
         }
     }
-    // Pass 2: orientation by id, frozen pairs out, separation recomputed.
+    // Pass 2: orientation by id, frozen pairs out, the shift's code.
     out_pairs.reserve(h + SLACK);
-    out_seps.reserve(h + SLACK);
+    out_shifts.reserve(h + SLACK);
     let mut w = out_pairs.len();
-    assert_eq!(w, out_seps.len());
-    let load16 = |t: &[[f64; 16]; 3]| {
-        [0usize, 1, 2].map(|c| {
-            (
-                _mm512_loadu_pd(t[c].as_ptr()),
-                _mm512_loadu_pd(t[c].as_ptr().add(8)),
-            )
-        })
+    assert_eq!(w, out_shifts.len());
+    let load16 = |t: &[i64; 16]| {
+        (
+            _mm512_loadu_si512(t.as_ptr() as *const __m512i),
+            _mm512_loadu_si512(t.as_ptr().add(8) as *const __m512i),
+        )
     };
-    let (rel, neg) = (load16(&rel), load16(&neg));
+    let (pos, neg) = (load16(&code_pos), load16(&code_neg));
     let low = _mm512_set1_epi64(0xffff_ffff);
     let mut g = 0;
     while g < h {
@@ -598,10 +567,6 @@ pub unsafe fn block_pairs(
             _mm512_and_si512(packed, low),
             _mm512_srli_epi64::<32>(packed),
         );
-        let gather =
-            |at: __m512i, a: &[f64]| _mm512_mask_i64gather_pd::<8>(zero, lanes, at, a.as_ptr());
-        let xi = [0usize, 1, 2].map(|c| gather(iv, e.xs[c]));
-        let xj = [0usize, 1, 2].map(|c| gather(jv, e.xs[c]));
         let ids = |at: __m512i| {
             _mm512_cvtepu32_epi64(_mm512_mask_i64gather_epi32::<4>(
                 _mm256_setzero_si256(),
@@ -611,27 +576,13 @@ pub unsafe fn block_pairs(
             ))
         };
         let swap = _mm512_cmpgt_epu64_mask(ids(iv), ids(jv));
-        let (imi, imj) = (gather(iv, e.inv_m), gather(jv, e.inv_m));
+        let inv_m = |at: __m512i| _mm512_mask_i64gather_pd::<8>(zero, lanes, at, e.inv_m.as_ptr());
+        let (imi, imj) = (inv_m(iv), inv_m(jv));
         let im = _mm512_add_pd(
             _mm512_mask_blend_pd(swap, imi, imj),
             _mm512_mask_blend_pd(swap, imj, imi),
         );
         let keep = lanes & _mm512_cmp_pd_mask::<_CMP_NEQ_UQ>(im, zero);
-        let ds = [0usize, 1, 2].map(|c| {
-            let r = _mm512_permutex2var_pd(rel[c].0, pv, rel[c].1);
-            let nr = _mm512_permutex2var_pd(neg[c].0, pv, neg[c].1);
-            _mm512_add_pd(
-                _mm512_sub_pd(
-                    _mm512_mask_blend_pd(swap, xi[c], xj[c]),
-                    _mm512_mask_blend_pd(swap, xj[c], xi[c]),
-                ),
-                _mm512_mask_blend_pd(swap, r, nr),
-            )
-        });
-        let r2s = _mm512_add_pd(
-            _mm512_add_pd(_mm512_mul_pd(ds[0], ds[0]), _mm512_mul_pd(ds[1], ds[1])),
-            _mm512_mul_pd(ds[2], ds[2]),
-        );
         let (lo, hi) = (
             _mm512_mask_blend_epi64(swap, iv, jv),
             _mm512_mask_blend_epi64(swap, jv, iv),
@@ -642,16 +593,20 @@ pub unsafe fn block_pairs(
             out_pairs.as_mut_ptr().add(w) as *mut __m512i,
             _mm512_maskz_compress_epi64(keep, out),
         );
-        let c = [ds[0], ds[1], ds[2], r2s].map(|v| _mm512_maskz_compress_pd(keep, v));
-        // All 8 records stored whole (the capacity has SLACK); only `kept` count.
-        let dst = out_seps.as_mut_ptr().add(w) as *mut f64;
-        for (q, rec) in records(c).into_iter().enumerate() {
-            _mm512_storeu_pd(dst.add(8 * q), rec);
-        }
+        let code = _mm512_mask_blend_epi64(
+            swap,
+            _mm512_permutex2var_epi64(pos.0, pv, pos.1),
+            _mm512_permutex2var_epi64(neg.0, pv, neg.1),
+        );
+        // All 8 stored (the capacity has SLACK); only the kept count.
+        _mm_storel_epi64(
+            out_shifts.as_mut_ptr().add(w) as *mut __m128i,
+            _mm512_cvtepi64_epi8(_mm512_maskz_compress_epi64(keep, code)),
+        );
         w += keep.count_ones() as usize;
         g += 8;
     }
     // SAFETY: every slot below w was written above, within the reserved capacity.
     out_pairs.set_len(w);
-    out_seps.set_len(w);
+    out_shifts.set_len(w);
 }
