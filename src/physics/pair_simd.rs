@@ -90,7 +90,7 @@ pub unsafe fn fill(
         let (iv, jv) = (load(e.i), load(e.j));
         let (xi, xj) = match owners(base, iv, e.i[k], e.i[k + 7]) {
             Some(xi) => (xi, one_column(base, jv, last)),
-            None => both_columns(base, iv, jv, last),
+            None => (one_column(base, iv, last), one_column(base, jv, last)),
         };
         let d = [0usize, 1, 2].map(|c| {
             let d = _mm512_sub_pd(xi[c], xj[c]);
@@ -163,25 +163,6 @@ unsafe fn columns(base: *const f64, at: __m256i) -> [__m512d; 3] {
     ]
 }
 
-/// [`columns`] of the particles at `iv` and at `jv`, or [`gather`] when one of them is
-/// `last`, the array's last (no x[n][0] after it for a 4-wide load).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-#[inline]
-unsafe fn both_columns(
-    base: *const f64,
-    iv: __m256i,
-    jv: __m256i,
-    last: __m256i,
-) -> ([__m512d; 3], [__m512d; 3]) {
-    let any_last = _mm256_or_si256(_mm256_cmpeq_epi32(iv, last), _mm256_cmpeq_epi32(jv, last));
-    if _mm256_movemask_epi8(any_last) == 0 {
-        (columns(base, iv), columns(base, jv))
-    } else {
-        (gather(base, iv), gather(base, jv))
-    }
-}
-
 /// x of the row owners `iv` when every lane holds `a` or `b` (a group of 8 list entries
 /// spans at most two rows, the usual case): two broadcasts and a blend, cheaper than a
 /// transpose. `a` and `b` must be valid indices.
@@ -205,7 +186,8 @@ unsafe fn owners(base: *const f64, iv: __m256i, a: u32, b: u32) -> Option<[__m51
     }))
 }
 
-/// [`columns`] of the particles at `at`, or [`gather`] when one is `last`.
+/// [`columns`] of the particles at `at`, or [`gather`] when one is `last`, the array's last
+/// (no x[n][0] after it for a 4-wide load).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 #[inline]
@@ -251,7 +233,7 @@ pub unsafe fn velocity_terms(
     while k < n {
         let iv = _mm256_loadu_si256(bi.as_ptr().add(k) as *const __m256i);
         let jv = _mm256_loadu_si256(bj.as_ptr().add(k) as *const __m256i);
-        let (vi, vj) = both_columns(base, iv, jv, last);
+        let (vi, vj) = (one_column(base, iv, last), one_column(base, jv, last));
         let dv = [0usize, 1, 2].map(|c| _mm512_sub_pd(vi[c], vj[c]));
         let dc = [0usize, 1, 2].map(|c| _mm512_loadu_pd(d[c].as_ptr().add(k)));
         let s = _mm512_add_pd(
