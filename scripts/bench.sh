@@ -8,6 +8,9 @@
 # Each case runs REPEAT times (default 3), interleaved; the best run counts, since this
 # machine's speed varies from run to run by up to 30 %. Two independent 1-rank runs at once
 # measure what the hardware itself allows two processes, the ceiling of the efficiency.
+# Every run also prints the share of its busy CPU time that the host took (steal, from
+# /proc/stat): on a shared virtual machine that share decides the figures, and a rank that
+# loses its CPU stalls the other at the next exchange.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bash scripts/setup.sh
@@ -17,13 +20,22 @@ repeat="${REPEAT:-3}"
 tmp="$(mktemp -d)"
 trap 'rm -rf "$tmp"' EXIT
 declare -A rate
+# steal_start; CMD; steal_end BUSY_CPUS  -> "host steal X % of the busy CPU time"
+steal_start() { s0="$(awk '/^cpu /{ print $9 }' /proc/stat 2>/dev/null || echo 0)"; w0="$(date +%s.%N)"; }
+steal_end() {
+    local s1 w1
+    s1="$(awk '/^cpu /{ print $9 }' /proc/stat 2>/dev/null || echo 0)"; w1="$(date +%s.%N)"
+    awk -v s="$((s1 - s0))" -v hz="$(getconf CLK_TCK)" -v w="$(awk -v a="$w0" -v b="$w1" 'BEGIN { print b - a }')" -v n="$1" \
+        'BEGIN { printf "host steal %.1f %% of the busy CPU time", 100 * s / hz / (n * w) }'
+}
 target/release/dpd-par inputs/bench.toml --steps 0 --output "$tmp/zero.h5" 2>/dev/null | grep -m1 'vector kernels' | sed 's/^ *//' || true
 for k in $(seq 1 "$repeat"); do
     for scene in bench bench-la; do
         for n in 1 2; do
+            steal_start
             line="$(mpirun -n "$n" target/release/dpd-par "inputs/$scene.toml" --steps "$steps" --output "$tmp/$scene$n.h5" 2>/dev/null | grep '^performance:')"
             r="$(echo "$line" | sed -E 's/.*: ([0-9.e+]+) particle-steps\/s.*/\1/')"
-            echo "$scene, ranks $n, run $k: $line"
+            echo "$scene, ranks $n, run $k: $line; $(steal_end "$n")"
             rate[$scene$n]="$(awk -v a="${rate[$scene$n]:-0}" -v b="$r" 'BEGIN { print (b > a) ? b : a }')"
         done
     done
@@ -32,16 +44,32 @@ done
 # MPI, nothing shared but the hardware), against one alone.
 pair=0
 for k in $(seq 1 "$repeat"); do
+    steal_start
     target/release/dpd-par inputs/bench.toml --steps "$steps" --output "$tmp/pa.h5" 2>/dev/null | grep '^performance:' > "$tmp/pa" &
     target/release/dpd-par inputs/bench.toml --steps "$steps" --output "$tmp/pb.h5" 2>/dev/null | grep '^performance:' > "$tmp/pb"
     wait
     r="$(cat "$tmp/pa" "$tmp/pb" | sed -E 's/.*: ([0-9.e+]+) particle-steps\/s.*/\1/' | awk '{ s += $1 } END { print s }')"
-    echo "bench, two independent 1-rank runs at once, run $k: $r particle-steps/s together"
+    echo "bench, two independent 1-rank runs at once, run $k: $r particle-steps/s together; $(steal_end 2)"
     pair="$(awk -v a="$pair" -v b="$r" 'BEGIN { print (b > a) ? b : a }')"
 done
 awk -v p="$pair" -v r1="${rate[bench1]}" -v r2="${rate[bench2]}" 'BEGIN {
     printf "two independent 1-rank DPD runs at once: %.2f M particle-steps/s together, %.0f %% of twice one alone (the ceiling for the 2-rank efficiency on this machine; 2 ranks reach %.0f %% of it)\n",
         p/1e6, 100*p/(2*r1), 100*r2/p }'
+# The ceiling for any synchronous code: fixed arithmetic of about a 2-rank DPD step (no
+# memory traffic, no imbalance), two max-reductions a step, on 1 rank and on 2.
+cargo build --release --quiet --example sync_ceiling
+declare -A sync
+for k in $(seq 1 "$repeat"); do
+    for n in 1 2; do
+        steal_start
+        line="$(mpirun -n "$n" target/release/examples/sync_ceiling 500000 "$steps" 2)"
+        echo "$line; $(steal_end "$n")"
+        s="$(echo "$line" | sed -E 's/.*reductions per step: ([0-9.]+) s.*/\1/')"
+        sync[$n]="$(awk -v a="${sync[$n]:-1e30}" -v b="$s" 'BEGIN { print (b < a) ? b : a }')"
+    done
+done
+awk -v a="${sync[1]}" -v b="${sync[2]}" 'BEGIN {
+    printf "a synchronous program with fixed work and 2 reductions a step: %.0f %% efficiency on 2 ranks (best of runs; the ceiling for any synchronous code on this machine now)\n", 100 * a / b }'
 for scene in bench bench-la; do
     awk -v s="$scene" -v r1="${rate[${scene}1]}" -v r2="${rate[${scene}2]}" 'BEGIN {
         printf "%s, 24000 particles, best of runs: 1 rank %.2f M particle-steps/s, 2 ranks %.2f M particle-steps/s, parallel efficiency %.0f %%\n",
