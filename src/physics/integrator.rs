@@ -21,10 +21,32 @@ pub struct ModifiedVerlet {
     pub lambda: f64,
 }
 
+/// The inverse mass when every species has the same one and none is frozen (the fluid
+/// scenes): the kicks then run over x, y and z of all particles as one flat array, which
+/// vectorises. The arithmetic of each element is the general loop's, so are the bits.
+fn uniform(inv_mass: &[f64], frozen: &[bool]) -> Option<f64> {
+    let im = *inv_mass.first()?;
+    (frozen.iter().all(|&f| !f) && inv_mass.iter().all(|&m| m == im)).then_some(im)
+}
+
 impl Integrator for ModifiedVerlet {
     fn first_half(&self, p: &mut Particles, inv_mass: &[f64], frozen: &[bool]) {
         let (dt, ldt, hdt2) = (self.dt, self.lambda * self.dt, 0.5 * self.dt * self.dt);
         let hdt = 0.5 * self.dt;
+        if let Some(im) = uniform(inv_mass, frozen) {
+            let n = p.n_local;
+            let x = p.x[..n].as_flattened_mut();
+            let v = p.v[..n].as_flattened_mut();
+            let vt = p.vt[..n].as_flattened_mut();
+            let f = p.f[..n].as_flattened();
+            for (((x, v), vt), f) in x.iter_mut().zip(v).zip(vt).zip(f) {
+                let a = f * im;
+                *x += dt * *v + hdt2 * a;
+                *vt = *v + ldt * a;
+                *v += hdt * a;
+            }
+            return;
+        }
         for i in 0..p.n_local {
             let s = p.species[i] as usize;
             if frozen[s] {
@@ -44,6 +66,14 @@ impl Integrator for ModifiedVerlet {
 
     fn second_half(&self, p: &mut Particles, inv_mass: &[f64], frozen: &[bool]) {
         let hdt = 0.5 * self.dt;
+        if let Some(im) = uniform(inv_mass, frozen) {
+            let n = p.n_local;
+            let v = p.v[..n].as_flattened_mut();
+            for (v, f) in v.iter_mut().zip(p.f[..n].as_flattened()) {
+                *v += hdt * f * im;
+            }
+            return;
+        }
         for i in 0..p.n_local {
             let s = p.species[i] as usize;
             if frozen[s] {
