@@ -23,7 +23,7 @@
 //! of the cell columns a rank is responsible for.
 
 use super::pair::{PairBatch, PairForce};
-use super::pair_loop::{fixed_pair_force, Overflow};
+use super::pair_loop::{fixed_forces_prefix, fixed_pair_force, Overflow};
 use super::pair_simd::{self, SLACK};
 use crate::domain::SimBox;
 use crate::particles::counting_order;
@@ -173,7 +173,9 @@ pub struct LaWork {
 /// Scratch of [`LaWork::pair_forces`]: one batch for the evaluator.
 #[derive(Default)]
 struct ForceBatch {
-    sep: Vec<[f64; 4]>,
+    /// Separations, one array an axis, and the fixed-point forces of the vector prefix.
+    d: [Vec<f64>; 3],
+    q: [Vec<i64>; 3],
     r2: Vec<f64>,
     /// Zero: the conservative force reads no velocities.
     dd: Vec<f64>,
@@ -479,36 +481,54 @@ impl LaWork {
         self.acc.clear();
         self.acc.resize(self.id.len(), [0; 3]);
         let mut overflow = None;
-        // In batches, so the evaluator can run on the vector unit.
-        const BATCH: usize = 512;
+        // In batches, so the evaluator can run on the vector unit; the separations and the
+        // fixed-point conversion run there too when the CPU has AVX-512F (same bits).
+        const BATCH: usize = 256;
+        let simd = !self.scalar_only && pair_simd::available() && self.id.len() < (1 << 31);
         let f = &mut self.force_batch;
         for v in [&mut f.r2, &mut f.dd, &mut f.a, &mut f.out, &mut f.noise] {
             v.resize(BATCH, 0.0);
         }
+        for v in f.d.iter_mut() {
+            v.resize(BATCH, 0.0);
+        }
+        for v in f.q.iter_mut() {
+            v.resize(BATCH, 0);
+        }
         f.lo.resize(BATCH, 0);
         f.hi.resize(BATCH, 0);
-        f.sep.resize(BATCH, [0.0; 4]);
         let (id, species, acc) = (&self.id[..], &self.species[..], &mut self.acc[..]);
-        for (c, pairs) in self.pairs.chunks(BATCH).enumerate() {
+        for (pairs, codes) in self.pairs.chunks(BATCH).zip(self.shifts.chunks(BATCH)) {
             let n = pairs.len();
-            for (k, s) in f.sep[..n].iter_mut().enumerate() {
-                *s = separation(
-                    &self.x,
-                    pairs[k],
-                    self.shifts[c * BATCH + k],
-                    &self.shift_values,
-                );
+            let [dx, dy, dz] = &mut f.d;
+            let (dx, dy, dz, r2) = (&mut dx[..n], &mut dy[..n], &mut dz[..n], &mut f.r2[..n]);
+            let done = if simd {
+                // SAFETY: AVX-512F was detected; pair entries index `xs`, which is padded
+                // beyond every entry, and are below 2^31.
+                #[cfg(target_arch = "x86_64")]
+                unsafe {
+                    let xs = [&self.xs[0][..], &self.xs[1][..], &self.xs[2][..]];
+                    pair_simd::la_separations(
+                        pairs,
+                        codes,
+                        xs,
+                        &self.shift_values,
+                        [&mut dx[..], &mut dy[..], &mut dz[..]],
+                        &mut r2[..],
+                    )
+                }
+                #[cfg(not(target_arch = "x86_64"))]
+                0
+            } else {
+                0
+            };
+            for k in done..n {
+                let s = separation(&self.x, pairs[k], codes[k], &self.shift_values);
+                (dx[k], dy[k], dz[k], r2[k]) = (s[0], s[1], s[2], s[3]);
             }
-            let seps = &f.sep[..n];
-            let (r2, a, id_lo, id_hi) = (
-                &mut f.r2[..n],
-                &mut f.a[..n],
-                &mut f.lo[..n],
-                &mut f.hi[..n],
-            );
-            for (k, (&[lo, hi], s)) in pairs.iter().zip(seps).enumerate() {
+            let (a, id_lo, id_hi) = (&mut f.a[..n], &mut f.lo[..n], &mut f.hi[..n]);
+            for (k, &[lo, hi]) in pairs.iter().enumerate() {
                 let (lo, hi) = (lo as usize, hi as usize);
-                r2[k] = s[3];
                 a[k] = a_ij(species[lo], species[hi]);
                 if F::NEEDS_VELOCITY {
                     // Only a thermostat's noise is keyed on the ids.
@@ -524,22 +544,36 @@ impl LaWork {
                 id_hi,
             };
             force.f_over_r_batch(&batch, &mut f.noise[..n], &mut f.out[..n]);
-            for ((&[lo, hi], s), &out) in pairs.iter().zip(seps).zip(&f.out[..n]) {
+            let [qx, qy, qz] = &mut f.q;
+            let exact = if simd {
+                fixed_forces_prefix(
+                    &f.out[..n],
+                    [&dx[..], &dy[..], &dz[..]],
+                    [&mut qx[..n], &mut qy[..n], &mut qz[..n]],
+                )
+            } else {
+                0
+            };
+            for (k, &[lo, hi]) in pairs.iter().enumerate() {
                 let (lo, hi) = (lo as usize, hi as usize);
-                match fixed_pair_force(out, [s[0], s[1], s[2]]) {
-                    Ok(q) => {
-                        for c in 0..3 {
-                            acc[lo][c] += q[c];
-                            acc[hi][c] -= q[c];
+                let q = if k < exact {
+                    [qx[k], qy[k], qz[k]]
+                } else {
+                    match fixed_pair_force(f.out[k], [dx[k], dy[k], dz[k]]) {
+                        Ok(q) => q,
+                        Err(value) => {
+                            overflow.get_or_insert(Overflow {
+                                id_a: id[lo],
+                                id_b: id[hi],
+                                value,
+                            });
+                            continue;
                         }
                     }
-                    Err(value) => {
-                        overflow.get_or_insert(Overflow {
-                            id_a: id[lo],
-                            id_b: id[hi],
-                            value,
-                        });
-                    }
+                };
+                for c in 0..3 {
+                    acc[lo][c] += q[c];
+                    acc[hi][c] -= q[c];
                 }
             }
         }
@@ -716,7 +750,7 @@ mod tests {
     /// A small periodic box swept on one "rank": every pair within rc found once with the
     /// minimum image's bits, forces summing to zero exactly, momentum exact to round-off.
     #[test]
-    fn vector_pair_search_equals_scalar_with_frozen_entries() {
+    fn vector_pair_search_and_forces_equal_scalar_with_frozen_entries() {
         if !pair_simd::available() {
             return;
         }
@@ -751,10 +785,20 @@ mod tests {
                 (x[s as usize], 0, im, im, u16::MAX)
             });
             w.find_pairs(&bx, 1.0);
-            found.push((w.pairs.clone(), w.shifts.clone(), w.colour_start));
+            let force = crate::physics::pair::Conservative { inv_rc: 1.0 };
+            assert!(w.pair_forces(&force, |_, _| 25.0).is_none());
+            found.push((
+                w.pairs.clone(),
+                w.shifts.clone(),
+                w.colour_start,
+                w.acc.clone(),
+            ));
         }
         assert!(found[0].0.len() > 100);
-        assert!(found[0] == found[1], "vector and scalar pair search differ");
+        assert!(
+            found[0] == found[1],
+            "vector and scalar pair search or forces differ"
+        );
     }
 
     #[test]

@@ -367,6 +367,58 @@ pub unsafe fn fixed_forces(
     k
 }
 
+/// Separations of recorded Lowe-Andersen pairs, eight at a time: per axis
+/// d = (x_lo - x_hi) + s with s = `values[a][(code >> 2a) & 3]`, and r^2 = (dx^2 + dy^2) +
+/// dz^2, the operations of the scalar `separation` in its order. Whole groups of 8 only;
+/// returns how many.
+///
+/// # Safety
+/// The CPU must have AVX-512F; every index in `pairs` must be below each `xs[a].len()`,
+/// and those below 2^31.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+pub unsafe fn la_separations(
+    pairs: &[[u32; 2]],
+    codes: &[u8],
+    xs: [&[f64]; 3],
+    values: &[[f64; 4]; 3],
+    d: [&mut [f64]; 3],
+    r2: &mut [f64],
+) -> usize {
+    let n = pairs.len().min(codes.len()).min(r2.len());
+    let n = n.min(d[0].len()).min(d[1].len()).min(d[2].len()) / 8 * 8;
+    let table = values.map(|v| _mm512_setr_pd(v[0], v[1], v[2], v[3], 0.0, 0.0, 0.0, 0.0));
+    let three = _mm512_set1_epi64(3);
+    let [dx, dy, dz] = d;
+    let mut k = 0;
+    while k < n {
+        // Eight [lo, hi] pairs: lo in the low half of each 64-bit lane.
+        let pv = _mm512_loadu_si512(pairs.as_ptr().add(k) as *const __m512i);
+        let lo = _mm512_cvtepi64_epi32(pv);
+        let hi = _mm512_cvtepi64_epi32(_mm512_srli_epi64::<32>(pv));
+        let code = _mm512_cvtepu8_epi64(_mm_loadl_epi64(codes.as_ptr().add(k) as *const __m128i));
+        let dv = [0usize, 1, 2].map(|a| {
+            let xl = _mm512_i32gather_pd::<8>(lo, xs[a].as_ptr());
+            let xh = _mm512_i32gather_pd::<8>(hi, xs[a].as_ptr());
+            let at = _mm512_and_si512(
+                _mm512_srlv_epi64(code, _mm512_set1_epi64(2 * a as i64)),
+                three,
+            );
+            _mm512_add_pd(_mm512_sub_pd(xl, xh), _mm512_permutexvar_pd(at, table[a]))
+        });
+        _mm512_storeu_pd(dx.as_mut_ptr().add(k), dv[0]);
+        _mm512_storeu_pd(dy.as_mut_ptr().add(k), dv[1]);
+        _mm512_storeu_pd(dz.as_mut_ptr().add(k), dv[2]);
+        let r = _mm512_add_pd(
+            _mm512_add_pd(_mm512_mul_pd(dv[0], dv[0]), _mm512_mul_pd(dv[1], dv[1])),
+            _mm512_mul_pd(dv[2], dv[2]),
+        );
+        _mm512_storeu_pd(r2.as_mut_ptr().add(k), r);
+        k += 8;
+    }
+    n
+}
+
 /// The combinations (i, j) of a cell pair, i-major, as lane numbers within each cell:
 /// `cross_*[na][nb]` for two cells, `self_*[n]` for i < j inside one. Each row has 8
 /// spare entries, so a group of 8 may be loaded from any start below the count.
