@@ -117,11 +117,11 @@ pub struct LaWork {
     pub nz: usize,
     /// First entry of every cell, plus the end.
     pub start: Vec<u32>,
-    pub x: Vec<[f64; 3]>,
     pub v: Vec<[f64; 3]>,
+    /// Ids, with [`SLACK`] of padding (the vector passes load whole groups).
     pub id: Vec<u32>,
     pub species: Vec<u16>,
-    /// 1/m, 0 for frozen particles (exchanges never move them).
+    /// 1/m, 0 for frozen particles (exchanges never move them); padded like `id`.
     pub inv_m: Vec<f64>,
     /// 1/m of a frozen particle as an exchange partner: 0 (an infinite mass), or its species
     /// mass (it then pulls on its neighbours like a free particle of that mass); the same as
@@ -154,11 +154,8 @@ pub struct LaWork {
     bits: Vec<[u32; 4]>,
     /// Fixed-point pair forces per entry.
     pub acc: Vec<[i64; 3]>,
-    /// Positions again, one array per axis, ids and 1/m, each with [`SLACK`] of padding
-    /// (for the vector passes).
+    /// Positions, one array per axis, each with [`SLACK`] of padding.
     xs: [Vec<f64>; 3],
-    id_pad: Vec<u32>,
-    inv_m_pad: Vec<f64>,
     /// Skip the vector pass (tests compare both).
     scalar_only: bool,
     /// One block's candidates (entry, entry), cell pair by cell pair; only a prefix is
@@ -214,10 +211,14 @@ pub const NEGATE_SHIFT: u8 = 0b01_01_01;
 
 /// [`LaWork::separation`] from its parts.
 #[inline(always)]
-fn separation(x: &[[f64; 3]], [lo, hi]: [u32; 2], code: u8, values: &[[f64; 4]; 3]) -> [f64; 4] {
-    let (xl, xh) = (x[lo as usize], x[hi as usize]);
-    let c = code as usize;
-    let d = [0usize, 1, 2].map(|a| (xl[a] - xh[a]) + values[a][(c >> (2 * a)) & 3]);
+fn separation(
+    xs: &[Vec<f64>; 3],
+    [lo, hi]: [u32; 2],
+    code: u8,
+    values: &[[f64; 4]; 3],
+) -> [f64; 4] {
+    let (lo, hi, c) = (lo as usize, hi as usize, code as usize);
+    let d = [0usize, 1, 2].map(|a| (xs[a][lo] - xs[a][hi]) + values[a][(c >> (2 * a)) & 3]);
     [d[0], d[1], d[2], d[0] * d[0] + d[1] * d[1] + d[2] * d[2]]
 }
 
@@ -233,6 +234,11 @@ pub struct LaCopy {
 }
 
 impl LaWork {
+    /// Number of entries (copies).
+    pub fn entries(&self) -> usize {
+        self.src.len()
+    }
+
     /// Sorts the offered copies by (cell, id) and gathers their state. `get(src)` returns
     /// (x, species, 1/m or 0, 1/m of the reduced mass, body); velocities come later
     /// ([`LaWork::load_v`]).
@@ -278,10 +284,9 @@ impl LaWork {
         }
         // Sized once, then written by index (pushes to nine arrays cost a third more).
         let n = self.order.len();
-        self.x.resize(n, [0.0; 3]);
-        self.id.resize(n, 0);
+        self.id.resize(n + SLACK, 0);
         self.species.resize(n, 0);
-        self.inv_m.resize(n, 0.0);
+        self.inv_m.resize(n + SLACK, 0.0);
         self.inv_m_mu.resize(n, 0.0);
         self.body.resize(n, 0);
         self.src.resize(n, 0);
@@ -289,22 +294,17 @@ impl LaWork {
         for v in self.xs.iter_mut() {
             v.resize(n + SLACK, 0.0);
         }
-        self.id_pad.resize(n + SLACK, 0);
-        self.inv_m_pad.resize(n + SLACK, 0.0);
         self.col_shift.clear();
         self.col_shift.resize(ncols, 0.0);
         for (e, &k) in self.order.iter().enumerate() {
             let c = &copies[k as usize];
             let (x, species, im, im_mu, body) = get(c.src);
-            self.x[e] = x;
             for (a, xs) in self.xs.iter_mut().enumerate() {
                 xs[e] = x[a];
             }
             self.id[e] = c.id;
-            self.id_pad[e] = c.id;
             self.species[e] = species;
             self.inv_m[e] = im;
-            self.inv_m_pad[e] = im;
             self.inv_m_mu[e] = im_mu;
             self.body[e] = body;
             self.src[e] = c.src;
@@ -315,8 +315,8 @@ impl LaWork {
         for xs in self.xs.iter_mut() {
             xs[n..].fill(0.0);
         }
-        self.id_pad[n..].fill(0);
-        self.inv_m_pad[n..].fill(0.0);
+        self.id[n..].fill(0);
+        self.inv_m[n..].fill(0.0);
     }
 
     /// Velocities of every entry from its source.
@@ -385,8 +385,8 @@ impl LaWork {
             let [xs, ys, zs] = &self.xs;
             let e = pair_simd::LaEntries {
                 xs: [xs, ys, zs],
-                id: &self.id_pad,
-                inv_m: &self.inv_m_pad,
+                id: &self.id,
+                inv_m: &self.inv_m,
             };
             // SAFETY: AVX-512F was detected; the cells hold at most 8; e is padded.
             #[cfg(target_arch = "x86_64")]
@@ -415,19 +415,19 @@ impl LaWork {
             self.cand_i.resize(room.next_power_of_two(), 0);
             self.cand_j.resize(room.next_power_of_two(), 0);
         }
-        let x = &self.x[..];
+        let [xs, ys, zs] = &self.xs;
         let mut m = 0;
         for (p, &(a, b)) in BLOCK_PAIRS.iter().enumerate() {
             let (a0, a1, sa) = cells[a];
             let (b0, b1, sb) = cells[b];
             let rel = [sa[0] - sb[0], sa[1] - sb[1], sa[2] - sb[2]];
             for i in a0..a1 {
-                let xi = x[i];
+                let xi = [xs[i], ys[i], zs[i]];
                 let j0 = if a == b { i + 1 } else { b0 };
-                for (j, xj) in (j0..b1).zip(&x[j0..b1]) {
-                    let d0 = (xi[0] - xj[0]) + rel[0];
-                    let d1 = (xi[1] - xj[1]) + rel[1];
-                    let d2 = (xi[2] - xj[2]) + rel[2];
+                for j in j0..b1 {
+                    let d0 = (xi[0] - xs[j]) + rel[0];
+                    let d1 = (xi[1] - ys[j]) + rel[1];
+                    let d2 = (xi[2] - zs[j]) + rel[2];
                     let r2 = d0 * d0 + d1 * d1 + d2 * d2;
                     self.cand_i[m] = i as u32;
                     self.cand_j[m] = j as u32;
@@ -467,7 +467,7 @@ impl LaWork {
     /// s_b) of its cells), the very operations of the pair search, so the bits it tested.
     #[inline(always)]
     pub fn separation(&self, k: usize) -> [f64; 4] {
-        separation(&self.x, self.pairs[k], self.shifts[k], &self.shift_values)
+        separation(&self.xs, self.pairs[k], self.shifts[k], &self.shift_values)
     }
 
     /// Pair forces of the recorded pairs in fixed point, into `acc` (one row per entry).
@@ -479,12 +479,12 @@ impl LaWork {
         a_ij: impl Fn(u16, u16) -> f64,
     ) -> Option<Overflow> {
         self.acc.clear();
-        self.acc.resize(self.id.len(), [0; 3]);
+        self.acc.resize(self.entries(), [0; 3]);
         let mut overflow = None;
         // In batches, so the evaluator can run on the vector unit; the separations and the
         // fixed-point conversion run there too when the CPU has AVX-512F (same bits).
         const BATCH: usize = 256;
-        let simd = !self.scalar_only && pair_simd::available() && self.id.len() < (1 << 31);
+        let simd = !self.scalar_only && pair_simd::available() && self.entries() < (1 << 31);
         let f = &mut self.force_batch;
         for v in [&mut f.r2, &mut f.dd, &mut f.a, &mut f.out, &mut f.noise] {
             v.resize(BATCH, 0.0);
@@ -523,7 +523,7 @@ impl LaWork {
                 0
             };
             for k in done..n {
-                let s = separation(&self.x, pairs[k], codes[k], &self.shift_values);
+                let s = separation(&self.xs, pairs[k], codes[k], &self.shift_values);
                 (dx[k], dy[k], dz[k], r2[k]) = (s[0], s[1], s[2], s[3]);
             }
             let (a, id_lo, id_hi) = (&mut f.a[..n], &mut f.lo[..n], &mut f.hi[..n]);
@@ -873,7 +873,7 @@ mod tests {
         for px in 0..2 {
             w.load_v(|s| vel[s as usize % n]);
             total += la.sweep(&mut w, px, &mut []);
-            for k in 0..w.id.len() {
+            for k in 0..w.entries() {
                 if w.column_in_phase(w.col[k] as usize, px) {
                     vel[w.src[k] as usize % n] = w.v[k];
                 }
