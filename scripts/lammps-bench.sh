@@ -43,12 +43,13 @@ thermo 100
 run 300
 run $steps
 EOF
-lmp_rate() { # ranks, extra flags: Matom-step/s of the timed run
+lmp_rate() { # ranks, extra flags: atom-steps/s of the timed run (LAMMPS prints katom-step/s
+    # below a million, Matom-step/s above)
     local n="$1"
     shift
     "$venv/bin/mpirun" -n "$n" "$venv/bin/lmp" -log none -in "$tmp/in.dpd" "$@" 2>/dev/null |
-        grep 'Matom-step/s' | tail -1 | sed -E 's/.* ([0-9.]+) Matom-step\/s.*/\1/' |
-        awk '{ printf "%.4e\n", $1 * 1e6 }'
+        grep -E '[kM]atom-step/s' | tail -1 | sed -E 's/.* ([0-9.]+) ([kM])atom-step\/s.*/\1 \2/' |
+        awk '{ printf "%.4e\n", $1 * ($2 == "M" ? 1e6 : 1e3) }'
 }
 ours_rate() { # ranks: particle-steps/s
     mpirun -n "$1" target/release/dpd-par inputs/bench.toml --steps "$steps" --output "$tmp/ours.h5" 2>/dev/null |
