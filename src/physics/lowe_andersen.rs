@@ -146,8 +146,8 @@ pub struct LaWork {
     pub colour_start: [usize; 9],
     /// Per axis, the shift values a code stands for: +0, -0, +L, -L.
     shift_values: [[f64; 4]; 3],
-    /// The accepted pairs of this step, in sweep order: (pair, Philox words 0 and 1).
-    accepted: Vec<(u32, [u32; 2])>,
+    /// The accepted pairs of this step, in sweep order: (pair, its Gaussian number).
+    accepted: Vec<(u32, f64)>,
     // One chunk of the draw: ids and Philox words.
     id_lo: Vec<u32>,
     id_hi: Vec<u32>,
@@ -156,6 +156,8 @@ pub struct LaWork {
     pub acc: Vec<[i64; 3]>,
     /// Positions, one array per axis, each with [`SLACK`] of padding.
     xs: [Vec<f64>; 3],
+    /// Some entry has 1/m = 0.
+    any_frozen: bool,
     /// Skip the vector pass (tests compare both).
     scalar_only: bool,
     /// One block's candidates (entry, entry), cell pair by cell pair; only a prefix is
@@ -296,6 +298,7 @@ impl LaWork {
         }
         self.col_shift.clear();
         self.col_shift.resize(ncols, 0.0);
+        let mut any_frozen = false;
         for (e, &k) in self.order.iter().enumerate() {
             let c = &copies[k as usize];
             let (x, species, im, im_mu, body) = get(c.src);
@@ -305,12 +308,14 @@ impl LaWork {
             self.id[e] = c.id;
             self.species[e] = species;
             self.inv_m[e] = im;
+            any_frozen |= im == 0.0;
             self.inv_m_mu[e] = im_mu;
             self.body[e] = body;
             self.src[e] = c.src;
             self.col[e] = c.col as u16;
             self.col_shift[c.col] = c.x_shift;
         }
+        self.any_frozen = any_frozen;
         // The padding the vector passes may load.
         for xs in self.xs.iter_mut() {
             xs[n..].fill(0.0);
@@ -387,6 +392,7 @@ impl LaWork {
                 xs: [xs, ys, zs],
                 id: &self.id,
                 inv_m: &self.inv_m,
+                any_frozen: self.any_frozen,
             };
             // SAFETY: AVX-512F was detected; the cells hold at most 8; e is padded.
             #[cfg(target_arch = "x86_64")]
@@ -614,7 +620,8 @@ impl LoweAndersen {
 
     /// Philox words of every recorded pair: acceptance (word 2) and Gaussian (words 0, 1)
     /// depend on the pair and the step only, so they are drawn once for both phases. Drawn a
-    /// chunk at a time (it stays in L1), keeping the accepted pairs alone (Gamma dt of them).
+    /// chunk at a time (it stays in L1), keeping the accepted pairs alone (Gamma dt of them)
+    /// with their Gaussian numbers.
     pub fn draw(&self, w: &mut LaWork, step: u64) {
         const CHUNK: usize = 1024;
         for v in [&mut w.id_lo, &mut w.id_hi] {
@@ -634,7 +641,11 @@ impl LoweAndersen {
                 .bits_batch(step, Purpose::LoweAccept, id_lo, id_hi, bits);
             for (k, b) in bits.iter().enumerate() {
                 if (b[2] as u64) < self.threshold {
-                    w.accepted.push(((c * CHUNK + k) as u32, [b[0], b[1]]));
+                    // Box-Muller from words 0 and 1 (word 2 was the acceptance draw), here
+                    // rather than in the sweep, whose exchanges wait on each other.
+                    let g = (-2.0 * u32_to_unit_open_closed(b[0]).ln()).sqrt()
+                        * (std::f64::consts::TAU * u32_to_unit_closed_open(b[1])).cos();
+                    w.accepted.push(((c * CHUNK + k) as u32, g));
                 }
             }
         }
@@ -651,15 +662,16 @@ impl LoweAndersen {
         let a = w.accepted.partition_point(|e| e.0 < from);
         let b = w.accepted.partition_point(|e| e.0 < to);
         for q in a..b {
-            let (k, bits) = w.accepted[q];
+            let (k, g) = w.accepted[q];
             let k = k as usize;
             let (lo, hi) = (w.pairs[k][0] as usize, w.pairs[k][1] as usize);
-            self.exchange(w, lo, hi, w.separation(k), bits, impulse);
+            self.exchange(w, lo, hi, w.separation(k), g, impulse);
         }
         (b - a) as u64
     }
 
-    /// One accepted exchange; `sep` = (d, r^2) from the lower-id entry `lo` to `hi`.
+    /// One accepted exchange; `sep` = (d, r^2) from the lower-id entry `lo` to `hi`, `g` its
+    /// N(0, 1) number.
     #[inline(always)]
     fn exchange(
         &self,
@@ -667,13 +679,10 @@ impl LoweAndersen {
         lo: usize,
         hi: usize,
         sep: [f64; 4],
-        bits: [u32; 2],
+        g: f64,
         impulse: &mut [[f64; 3]],
     ) {
         let (im_lo, im_hi) = (w.inv_m[lo], w.inv_m[hi]);
-        // Box-Muller from words 0 and 1 (word 2 was the acceptance draw).
-        let g = (-2.0 * u32_to_unit_open_closed(bits[0]).ln()).sqrt()
-            * (std::f64::consts::TAU * u32_to_unit_closed_open(bits[1])).cos();
         let inv_r = 1.0 / sep[3].sqrt();
         let e = [sep[0] * inv_r, sep[1] * inv_r, sep[2] * inv_r];
         let (vl, vh) = (w.v[lo], w.v[hi]);

@@ -469,6 +469,8 @@ pub struct LaEntries<'a> {
     pub xs: [&'a [f64]; 3],
     pub id: &'a [u32],
     pub inv_m: &'a [f64],
+    /// Some entry is frozen (1/m = 0): only then can a pair be frozen-frozen.
+    pub any_frozen: bool,
 }
 
 /// Scratch of [`block_pairs`]: one block's pairs within rc between the passes, as packed
@@ -610,13 +612,18 @@ pub unsafe fn block_pairs(
             ))
         };
         let swap = _mm512_cmpgt_epu64_mask(ids(iv), ids(jv));
-        let inv_m = |at: __m512i| _mm512_mask_i64gather_pd::<8>(zero, lanes, at, e.inv_m.as_ptr());
-        let (imi, imj) = (inv_m(iv), inv_m(jv));
-        let im = _mm512_add_pd(
-            _mm512_mask_blend_pd(swap, imi, imj),
-            _mm512_mask_blend_pd(swap, imj, imi),
-        );
-        let keep = lanes & _mm512_cmp_pd_mask::<_CMP_NEQ_UQ>(im, zero);
+        let keep = if e.any_frozen {
+            let inv_m =
+                |at: __m512i| _mm512_mask_i64gather_pd::<8>(zero, lanes, at, e.inv_m.as_ptr());
+            let (imi, imj) = (inv_m(iv), inv_m(jv));
+            let im = _mm512_add_pd(
+                _mm512_mask_blend_pd(swap, imi, imj),
+                _mm512_mask_blend_pd(swap, imj, imi),
+            );
+            lanes & _mm512_cmp_pd_mask::<_CMP_NEQ_UQ>(im, zero)
+        } else {
+            lanes
+        };
         let (lo, hi) = (
             _mm512_mask_blend_epi64(swap, iv, jv),
             _mm512_mask_blend_epi64(swap, jv, iv),
