@@ -142,9 +142,7 @@ impl PairRng {
         let (c2, c3) = counter_tail(step, purpose);
         let n = out.len().min(lo.len()).min(hi.len());
         let (lo, hi, out) = (&lo[..n], &hi[..n], &mut out[..n]);
-        let done = simd::philox_prefix(simd::detect(), self.key, c2, c3, lo, hi, |k, w| {
-            out[k] = SQRT_3 * u32_to_symmetric(w[0]);
-        });
+        let done = simd::symmetric_prefix(simd::detect(), self.key, [c2, c3], lo, hi, SQRT_3, out);
         for k in done..n {
             let w = philox4x32_10([lo[k], hi[k], c2, c3], self.key);
             out[k] = SQRT_3 * u32_to_symmetric(w[0]);

@@ -69,10 +69,31 @@ pub fn philox_prefix<F: FnMut(usize, [u32; 4])>(
 }
 
 /// One vector kernel per instruction set: `$lanes` counters per vector, the load widening
-/// `$lanes` u32 to u64, and the lane-wise multiply, shift, xor, broadcast and store.
+/// `$lanes` u32 to u64, and the lane-wise multiply, shift, xor, broadcast and store. `$rounds`
+/// is the ten rounds on one vector of counters, for kernels that keep the words in registers.
 macro_rules! philox_kernel {
-    ($name:ident, $feature:literal, $lanes:literal, $load:expr, $mul:ident, $srli:ident,
-     $xor:ident, $set1:ident, $store:ident) => {
+    ($name:ident, $rounds:ident, $vec:ty, $feature:literal, $lanes:literal, $load:expr,
+     $mul:ident, $srli:ident, $xor:ident, $set1:ident, $store:ident) => {
+        /// The ten rounds on counters (x0, x1, c2, c3), lanes of 64 bits with each word in
+        /// the low half.
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $feature)]
+        #[inline]
+        unsafe fn $rounds(keys: &[[u32; 2]; 10], mut x: [$vec; 4]) -> [$vec; 4] {
+            let (m0, m1) = ($set1(PHILOX_M0 as i64), $set1(PHILOX_M1 as i64));
+            for &[k0, k1] in keys {
+                let p0 = $mul(m0, x[0]);
+                let p1 = $mul(m1, x[2]);
+                x = [
+                    $xor($xor($srli::<32>(p1), x[1]), $set1(k0 as i64)),
+                    p1,
+                    $xor($xor($srli::<32>(p0), x[3]), $set1(k1 as i64)),
+                    p0,
+                ];
+            }
+            x
+        }
+
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = $feature)]
         unsafe fn $name<F: FnMut(usize, [u32; 4])>(
@@ -84,26 +105,18 @@ macro_rules! philox_kernel {
             mut emit: F,
         ) -> usize {
             const L: usize = $lanes;
-            let (m0, m1) = ($set1(PHILOX_M0 as i64), $set1(PHILOX_M1 as i64));
-            // Broadcast once: the rounds then read them as memory operands.
-            let kv = keys.map(|[a, b]| [$set1(a as i64), $set1(b as i64)]);
             let mut k = 0;
             while k + L <= lo.len() {
                 // SAFETY: k + L <= len, so both loads of L words stay inside the slices.
-                let mut x0 = $load(lo.as_ptr().add(k));
-                let mut x1 = $load(hi.as_ptr().add(k));
-                let mut x2 = $set1(c2 as i64);
-                let mut x3 = $set1(c3 as i64);
-                for &[k0, k1] in &kv {
-                    let p0 = $mul(m0, x0);
-                    let p1 = $mul(m1, x2);
-                    x0 = $xor($xor($srli::<32>(p1), x1), k0);
-                    x1 = p1;
-                    x2 = $xor($xor($srli::<32>(p0), x3), k1);
-                    x3 = p0;
-                }
+                let x = [
+                    $load(lo.as_ptr().add(k)),
+                    $load(hi.as_ptr().add(k)),
+                    $set1(c2 as i64),
+                    $set1(c3 as i64),
+                ];
+                let x = $rounds(keys, x);
                 let mut w = [[0u64; L]; 4];
-                for (q, x) in [x0, x1, x2, x3].into_iter().enumerate() {
+                for (q, x) in x.into_iter().enumerate() {
                     $store(w[q].as_mut_ptr().cast(), x);
                 }
                 for l in 0..L {
@@ -119,6 +132,8 @@ macro_rules! philox_kernel {
 
 philox_kernel!(
     run512,
+    rounds512,
+    __m512i,
     "avx512f",
     8,
     |p: *const u32| _mm512_cvtepu32_epi64(_mm256_loadu_si256(p.cast())),
@@ -130,6 +145,8 @@ philox_kernel!(
 );
 philox_kernel!(
     run256,
+    rounds256,
+    __m256i,
     "avx2",
     4,
     |p: *const u32| _mm256_cvtepu32_epi64(_mm_loadu_si128(p.cast())),
@@ -139,6 +156,66 @@ philox_kernel!(
     _mm256_set1_epi64x,
     _mm256_storeu_si256
 );
+
+/// Word 0 of Philox on counters (lo[k], hi[k], c2, c3), mapped to
+/// `scale * ((w0 + 0.5) 2^-31 - 1)` ([`super::u32_to_symmetric`], then the scale) and written
+/// to `out`, for the longest prefix the vector unit covers; returns its length. On AVX-512F
+/// the mapping runs in the vector registers too, with the scalar operations in their order,
+/// so the bits are the scalar ones.
+pub fn symmetric_prefix(
+    level: Level,
+    key: [u32; 2],
+    [c2, c3]: [u32; 2],
+    lo: &[u32],
+    hi: &[u32],
+    scale: f64,
+    out: &mut [f64],
+) -> usize {
+    let n = lo.len().min(hi.len()).min(out.len());
+    match level {
+        // SAFETY: the level was detected at run time, so the CPU has AVX-512F.
+        #[cfg(target_arch = "x86_64")]
+        Level::Avx512 => unsafe {
+            let counters = (&lo[..n], &hi[..n], [c2, c3]);
+            symmetric512(&round_keys(key), counters, scale, &mut out[..n])
+        },
+        _ => philox_prefix(level, key, c2, c3, &lo[..n], &hi[..n], |k, w| {
+            out[k] = scale * super::u32_to_symmetric(w[0]);
+        }),
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn symmetric512(
+    keys: &[[u32; 2]; 10],
+    (lo, hi, [c2, c3]): (&[u32], &[u32], [u32; 2]),
+    scale: f64,
+    out: &mut [f64],
+) -> usize {
+    let load = |p: *const u32| _mm512_cvtepu32_epi64(_mm256_loadu_si256(p.cast()));
+    let (half, step, one) = (
+        _mm512_set1_pd(0.5),
+        _mm512_set1_pd(super::TWO_POW_M31),
+        _mm512_set1_pd(1.0),
+    );
+    let scale = _mm512_set1_pd(scale);
+    let mut k = 0;
+    while k + 8 <= out.len() {
+        // SAFETY: k + 8 <= len of all three slices.
+        let x = [
+            load(lo.as_ptr().add(k)),
+            load(hi.as_ptr().add(k)),
+            _mm512_set1_epi64(c2 as i64),
+            _mm512_set1_epi64(c3 as i64),
+        ];
+        let w0 = _mm512_cvtepu32_pd(_mm512_cvtepi64_epi32(rounds512(keys, x)[0]));
+        let u = _mm512_sub_pd(_mm512_mul_pd(_mm512_add_pd(w0, half), step), one);
+        _mm512_storeu_pd(out.as_mut_ptr().add(k), _mm512_mul_pd(scale, u));
+        k += 8;
+    }
+    k
+}
 
 #[cfg(test)]
 mod tests {
