@@ -88,9 +88,14 @@ pub unsafe fn fill(
             ))
         };
         let (iv, jv) = (load(e.i), load(e.j));
+        // Past the end the lanes hold 0, and so does the lists' padding the loads read.
+        let (ip, jp) = (e.i.as_ptr().add(k), e.j.as_ptr().add(k));
         let (xi, xj) = match owners(base, iv, e.i[k], e.i[k + 7]) {
-            Some(xi) => (xi, one_column(base, jv, last)),
-            None => (one_column(base, iv, last), one_column(base, jv, last)),
+            Some(xi) => (xi, one_column(base, (jv, jp), last)),
+            None => (
+                one_column(base, (iv, ip), last),
+                one_column(base, (jv, jp), last),
+            ),
         };
         let d = [0usize, 1, 2].map(|c| {
             let d = _mm512_sub_pd(xi[c], xj[c]);
@@ -140,14 +145,14 @@ unsafe fn gather(base: *const f64, at: __m256i) -> [__m512d; 3] {
 }
 
 /// [`gather`] by eight 4-wide loads (x, y, z and the next particle's x) and a transpose,
-/// several times faster than gathers here. No index may be the array's last.
+/// several times faster than gathers here. The 8 indices are read from memory at `idx`
+/// (scalar loads; taking them out of a vector register cost two shuffle-port operations
+/// each). No index may be the array's last.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 #[inline]
-unsafe fn columns(base: *const f64, at: __m256i) -> [__m512d; 3] {
-    let mut idx = [0u32; 8];
-    _mm256_storeu_si256(idx.as_mut_ptr() as *mut __m256i, at);
-    let row = |q: usize| _mm256_loadu_pd(base.add(3 * idx[q] as usize));
+unsafe fn columns(base: *const f64, idx: *const u32) -> [__m512d; 3] {
+    let row = |q: usize| _mm256_loadu_pd(base.add(3 * *idx.add(q) as usize));
     let pair = |a: usize, b: usize| _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(row(a)), row(b));
     // t_q = [x y z . | x y z .] of particles q and q + 4.
     let (t0, t1, t2, t3) = (pair(0, 4), pair(1, 5), pair(2, 6), pair(3, 7));
@@ -187,13 +192,17 @@ unsafe fn owners(base: *const f64, iv: __m256i, a: u32, b: u32) -> Option<[__m51
 }
 
 /// [`columns`] of the particles at `at`, or [`gather`] when one is `last`, the array's last
-/// (no x[n][0] after it for a 4-wide load).
+/// (no x[n][0] after it for a 4-wide load). `idx` points at the same 8 indices in memory.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 #[inline]
-unsafe fn one_column(base: *const f64, at: __m256i, last: __m256i) -> [__m512d; 3] {
+unsafe fn one_column(
+    base: *const f64,
+    (at, idx): (__m256i, *const u32),
+    last: __m256i,
+) -> [__m512d; 3] {
     if _mm256_movemask_epi8(_mm256_cmpeq_epi32(at, last)) == 0 {
-        columns(base, at)
+        columns(base, idx)
     } else {
         gather(base, at)
     }
@@ -233,7 +242,11 @@ pub unsafe fn velocity_terms(
     while k < n {
         let iv = _mm256_loadu_si256(bi.as_ptr().add(k) as *const __m256i);
         let jv = _mm256_loadu_si256(bj.as_ptr().add(k) as *const __m256i);
-        let (vi, vj) = (one_column(base, iv, last), one_column(base, jv, last));
+        let (ip, jp) = (bi.as_ptr().add(k), bj.as_ptr().add(k));
+        let (vi, vj) = (
+            one_column(base, (iv, ip), last),
+            one_column(base, (jv, jp), last),
+        );
         let dv = [0usize, 1, 2].map(|c| _mm512_sub_pd(vi[c], vj[c]));
         let dc = [0usize, 1, 2].map(|c| _mm512_loadu_pd(d[c].as_ptr().add(k)));
         let s = _mm512_add_pd(
