@@ -534,13 +534,18 @@ pub unsafe fn block_pairs(
     // Per cell pair p: s_a - s_b, and the codes of it and of its negation (-1.0 * r, as
     // the scalar code writes it), 16 slots each.
     let mut rel = [[0.0f64; 16]; 3];
-    let (mut code_pos, mut code_neg) = ([0i64; 16], [0i64; 16]);
-    for (p, &(a, b)) in pairs.iter().enumerate() {
-        for c in 0..3 {
-            rel[c][p] = cells[a].2[c] - cells[b].2[c];
+    let (mut code_pos, mut code_neg) = ([0i64; 16], [NEGATE_SHIFT as i64; 16]);
+    // Blocks away from the periodic faces (four in five) shift no cell: every s_a - s_b is
+    // then +0, coded 0 (its negation -0 codes as NEGATE_SHIFT), which the arrays already
+    // hold. The codes were a fifth of this kernel's time.
+    if !cells.iter().all(|c| c.2.iter().all(|s| s.to_bits() == 0)) {
+        for (p, &(a, b)) in pairs.iter().enumerate() {
+            for c in 0..3 {
+                rel[c][p] = cells[a].2[c] - cells[b].2[c];
+            }
+            let code = shift_code([rel[0][p], rel[1][p], rel[2][p]], values);
+            (code_pos[p], code_neg[p]) = (code as i64, (code ^ NEGATE_SHIFT) as i64);
         }
-        let code = shift_code([rel[0][p], rel[1][p], rel[2][p]], values);
-        (code_pos[p], code_neg[p]) = (code as i64, (code ^ NEGATE_SHIFT) as i64);
     }
     let (rc2, zero) = (_mm512_set1_pd(rc2), _mm512_setzero_pd());
     // Pass 1: the cut-off test.
