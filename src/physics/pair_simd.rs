@@ -523,10 +523,8 @@ pub unsafe fn block_pairs(
     let top = cells.iter().map(|c| c.1).max().unwrap_or(0);
     assert!(e.xs.iter().all(|a| a.len() >= top + SLACK));
     assert!(e.id.len() >= top + SLACK && e.inv_m.len() >= top + SLACK);
-    let room: usize = pairs
-        .iter()
-        .map(|&(a, b)| (cells[a].1 - cells[a].0) * (cells[b].1 - cells[b].0))
-        .sum();
+    // At most 16 cell pairs of at most 8 x 8 combinations (whole groups are stored).
+    let room = 16 * 64;
     if hits.ij.len() < room + SLACK {
         hits.ij.resize(room + SLACK, 0);
         hits.pair.resize(room + SLACK, 0);
