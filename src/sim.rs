@@ -375,7 +375,7 @@ impl Engine {
         self.timers.lap(Section::Neighbour);
         let tables = &self.tables;
         let overflow = match &self.pair {
-            PairKind::Conservative(f) => la.work.pair_forces(f, |a, b| tables.a(a, b)),
+            PairKind::Conservative(f) => la.work.pair_forces(f, tables),
             _ => unreachable!("Lowe-Andersen runs with the conservative force only"),
         };
         la.ghost_acc.clear();

@@ -23,7 +23,7 @@
 //! of the cell columns a rank is responsible for.
 
 use super::pair::{PairBatch, PairForce};
-use super::pair_loop::{fixed_forces_prefix, fixed_pair_force, Overflow};
+use super::pair_loop::{fixed_forces_prefix, fixed_pair_force, Overflow, PairTables};
 use super::pair_simd::{self, SLACK};
 use crate::domain::SimBox;
 use crate::particles::counting_order;
@@ -482,7 +482,7 @@ impl LaWork {
     pub fn pair_forces<F: PairForce>(
         &mut self,
         force: &F,
-        a_ij: impl Fn(u16, u16) -> f64,
+        tables: &PairTables,
     ) -> Option<Overflow> {
         self.acc.clear();
         self.acc.resize(self.entries(), [0; 3]);
@@ -533,13 +533,18 @@ impl LaWork {
                 (dx[k], dy[k], dz[k], r2[k]) = (s[0], s[1], s[2], s[3]);
             }
             let (a, id_lo, id_hi) = (&mut f.a[..n], &mut f.lo[..n], &mut f.hi[..n]);
-            for (k, &[lo, hi]) in pairs.iter().enumerate() {
-                let (lo, hi) = (lo as usize, hi as usize);
-                a[k] = a_ij(species[lo], species[hi]);
-                if F::NEEDS_VELOCITY {
-                    // Only a thermostat's noise is keyed on the ids.
-                    id_lo[k] = id[lo];
-                    id_hi[k] = id[hi];
+            match tables.uniform() {
+                Some(a0) => a.fill(a0),
+                None => {
+                    for (a, &[lo, hi]) in a.iter_mut().zip(pairs) {
+                        *a = tables.a(species[lo as usize], species[hi as usize]);
+                    }
+                }
+            }
+            if F::NEEDS_VELOCITY {
+                // Only a thermostat's noise is keyed on the ids.
+                for (k, &[lo, hi]) in pairs.iter().enumerate() {
+                    (id_lo[k], id_hi[k]) = (id[lo as usize], id[hi as usize]);
                 }
             }
             let batch = PairBatch {
@@ -795,7 +800,9 @@ mod tests {
             });
             w.find_pairs(&bx, 1.0);
             let force = crate::physics::pair::Conservative { inv_rc: 1.0 };
-            assert!(w.pair_forces(&force, |_, _| 25.0).is_none());
+            assert!(w
+                .pair_forces(&force, &PairTables::new(&[25.0], &[false]))
+                .is_none());
             found.push((
                 w.pairs.clone(),
                 w.shifts.clone(),
@@ -871,7 +878,9 @@ mod tests {
         }
         // Fixed-point forces: zero in total (Newton's third law holds exactly).
         let f = crate::physics::pair::Conservative { inv_rc: 1.0 };
-        assert!(w.pair_forces(&f, |_, _| 25.0).is_none());
+        assert!(w
+            .pair_forces(&f, &PairTables::new(&[25.0], &[false]))
+            .is_none());
         let sum = w.acc.iter().fold(0i64, |s, q| s + q[0] + q[1] + q[2]);
         assert_eq!(sum, 0);
 

@@ -148,6 +148,11 @@ pub struct PairTables {
 }
 
 impl PairTables {
+    /// The one a_ij when there is one species and it interacts with itself (no lookups).
+    pub fn uniform(&self) -> Option<f64> {
+        (self.n_species == 1 && !self.skip[0]).then(|| self.a_ij[0])
+    }
+
     /// a_ij of two species.
     #[inline(always)]
     pub fn a(&self, si: u16, sj: u16) -> f64 {
@@ -571,9 +576,8 @@ fn flush<F: PairForce>(
     overflow: &mut Option<Overflow>,
 ) {
     let mut m = m.min(BATCH);
-    if tables.n_species == 1 && !tables.skip[0] {
-        // One species that interacts with itself: no table lookups.
-        bt.a[..m].fill(tables.a_ij[0]);
+    if let Some(a) = tables.uniform() {
+        bt.a[..m].fill(a);
     } else {
         m = species_terms(tables, &p.species, bt, m);
     }
