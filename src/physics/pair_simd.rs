@@ -20,7 +20,8 @@ pub fn available() -> bool {
 }
 
 /// The neighbour list as pairs: entry k is (`i[k]`, `j[k]`), rows one after another. Both
-/// arrays reach [`SLACK`] beyond the last entry (whole groups of 8 are loaded).
+/// arrays reach [`SLACK`] beyond the last entry with valid particle indices (0): whole
+/// groups of 8 are loaded, and their positions read.
 pub struct Entries<'a> {
     pub i: &'a [u32],
     pub j: &'a [u32],
@@ -88,14 +89,10 @@ pub unsafe fn fill(
             ))
         };
         let (iv, jv) = (load(e.i), load(e.j));
-        // Past the end the lanes hold 0, and so does the lists' padding the loads read.
         let (ip, jp) = (e.i.as_ptr().add(k), e.j.as_ptr().add(k));
         let (xi, xj) = match owners(base, iv, e.i[k], e.i[k + 7]) {
-            Some(xi) => (xi, one_column(base, (jv, jp), last)),
-            None => (
-                one_column(base, (iv, ip), last),
-                one_column(base, (jv, jp), last),
-            ),
+            Some(xi) => (xi, one_column(base, jp, last)),
+            None => (one_column(base, ip, last), one_column(base, jp, last)),
         };
         let d = [0usize, 1, 2].map(|c| {
             let d = _mm512_sub_pd(xi[c], xj[c]);
@@ -191,16 +188,13 @@ unsafe fn owners(base: *const f64, iv: __m256i, a: u32, b: u32) -> Option<[__m51
     }))
 }
 
-/// [`columns`] of the particles at `at`, or [`gather`] when one is `last`, the array's last
-/// (no x[n][0] after it for a 4-wide load). `idx` points at the same 8 indices in memory.
+/// [`columns`] of the particles at the 8 indices at `idx`, or [`gather`] when one is `last`,
+/// the array's last (no x[n][0] after it for a 4-wide load).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 #[inline]
-unsafe fn one_column(
-    base: *const f64,
-    (at, idx): (__m256i, *const u32),
-    last: __m256i,
-) -> [__m512d; 3] {
+unsafe fn one_column(base: *const f64, idx: *const u32, last: __m256i) -> [__m512d; 3] {
+    let at = _mm256_loadu_si256(idx as *const __m256i);
     if _mm256_movemask_epi8(_mm256_cmpeq_epi32(at, last)) == 0 {
         columns(base, idx)
     } else {
@@ -243,10 +237,7 @@ pub unsafe fn velocity_terms(
         let iv = _mm256_loadu_si256(bi.as_ptr().add(k) as *const __m256i);
         let jv = _mm256_loadu_si256(bj.as_ptr().add(k) as *const __m256i);
         let (ip, jp) = (bi.as_ptr().add(k), bj.as_ptr().add(k));
-        let (vi, vj) = (
-            one_column(base, (iv, ip), last),
-            one_column(base, (jv, jp), last),
-        );
+        let (vi, vj) = (one_column(base, ip, last), one_column(base, jp, last));
         let dv = [0usize, 1, 2].map(|c| _mm512_sub_pd(vi[c], vj[c]));
         let dc = [0usize, 1, 2].map(|c| _mm512_loadu_pd(d[c].as_ptr().add(k)));
         let s = _mm512_add_pd(

@@ -70,10 +70,27 @@ pub fn philox_prefix<F: FnMut(usize, [u32; 4])>(
 
 /// One vector kernel per instruction set: `$lanes` counters per vector, the load widening
 /// `$lanes` u32 to u64, and the lane-wise multiply, shift, xor, broadcast and store. `$rounds`
-/// is the ten rounds on one vector of counters, for kernels that keep the words in registers.
+/// is the ten rounds on one vector of counters and `$counters` loads one, for kernels that
+/// keep the words in registers.
 macro_rules! philox_kernel {
-    ($name:ident, $rounds:ident, $vec:ty, $feature:literal, $lanes:literal, $load:expr,
-     $mul:ident, $srli:ident, $xor:ident, $set1:ident, $store:ident) => {
+    ($name:ident, $rounds:ident, $counters:ident, $vec:ty, $feature:literal, $lanes:literal,
+     $load:expr, $mul:ident, $srli:ident, $xor:ident, $set1:ident, $store:ident) => {
+        /// Counters (lo[k..], hi[k..], c2, c3) of one vector, a word in each lane's low half.
+        ///
+        /// # Safety
+        /// The CPU must have the feature, and `k + $lanes` must be within both slices.
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $feature)]
+        #[inline]
+        unsafe fn $counters(lo: &[u32], hi: &[u32], k: usize, [c2, c3]: [u32; 2]) -> [$vec; 4] {
+            [
+                $load(lo.as_ptr().add(k)),
+                $load(hi.as_ptr().add(k)),
+                $set1(c2 as i64),
+                $set1(c3 as i64),
+            ]
+        }
+
         /// The ten rounds on counters (x0, x1, c2, c3), lanes of 64 bits with each word in
         /// the low half.
         #[cfg(target_arch = "x86_64")]
@@ -108,13 +125,7 @@ macro_rules! philox_kernel {
             let mut k = 0;
             while k + L <= lo.len() {
                 // SAFETY: k + L <= len, so both loads of L words stay inside the slices.
-                let x = [
-                    $load(lo.as_ptr().add(k)),
-                    $load(hi.as_ptr().add(k)),
-                    $set1(c2 as i64),
-                    $set1(c3 as i64),
-                ];
-                let x = $rounds(keys, x);
+                let x = $rounds(keys, $counters(lo, hi, k, [c2, c3]));
                 let mut w = [[0u64; L]; 4];
                 for (q, x) in x.into_iter().enumerate() {
                     $store(w[q].as_mut_ptr().cast(), x);
@@ -133,6 +144,7 @@ macro_rules! philox_kernel {
 philox_kernel!(
     run512,
     rounds512,
+    counters512,
     __m512i,
     "avx512f",
     8,
@@ -146,6 +158,7 @@ philox_kernel!(
 philox_kernel!(
     run256,
     rounds256,
+    counters256,
     __m256i,
     "avx2",
     4,
@@ -193,7 +206,6 @@ unsafe fn symmetric512(
     scale: f64,
     out: &mut [f64],
 ) -> usize {
-    let load = |p: *const u32| _mm512_cvtepu32_epi64(_mm256_loadu_si256(p.cast()));
     let (half, step, one) = (
         _mm512_set1_pd(0.5),
         _mm512_set1_pd(super::TWO_POW_M31),
@@ -203,13 +215,8 @@ unsafe fn symmetric512(
     let mut k = 0;
     while k + 8 <= out.len() {
         // SAFETY: k + 8 <= len of all three slices.
-        let x = [
-            load(lo.as_ptr().add(k)),
-            load(hi.as_ptr().add(k)),
-            _mm512_set1_epi64(c2 as i64),
-            _mm512_set1_epi64(c3 as i64),
-        ];
-        let w0 = _mm512_cvtepu32_pd(_mm512_cvtepi64_epi32(rounds512(keys, x)[0]));
+        let x = rounds512(keys, counters512(lo, hi, k, [c2, c3]));
+        let w0 = _mm512_cvtepu32_pd(_mm512_cvtepi64_epi32(x[0]));
         let u = _mm512_sub_pd(_mm512_mul_pd(_mm512_add_pd(w0, half), step), one);
         _mm512_storeu_pd(out.as_mut_ptr().add(k), _mm512_mul_pd(scale, u));
         k += 8;
