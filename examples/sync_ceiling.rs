@@ -27,13 +27,18 @@ fn work(iterations: u64, mut x: f64) -> f64 {
 }
 
 fn main() {
-    let universe = mpi::initialize().expect("MPI initialises");
+    let Some(universe) = mpi::initialize() else {
+        eprintln!("sync_ceiling: MPI could not be initialised");
+        std::process::exit(2);
+    };
     let world = universe.world();
-    let arg = |k: usize, default: u64| {
-        std::env::args()
-            .nth(k)
-            .map(|s| s.parse::<u64>().expect("arguments are whole numbers"))
-            .unwrap_or(default)
+    // Every rank reads the same arguments, so a bad one stops all of them alike.
+    let arg = |k: usize, default: u64| match std::env::args().nth(k) {
+        None => default,
+        Some(s) => s.parse::<u64>().unwrap_or_else(|_| {
+            eprintln!("sync_ceiling: argument {k} = {s:?} is not a whole number");
+            std::process::exit(2);
+        }),
     };
     let (iterations, steps, syncs) = (arg(1, 1_000_000), arg(2, 1000), arg(3, 2).max(1));
     world.barrier();
