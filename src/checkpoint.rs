@@ -1,6 +1,7 @@
 //! Checkpoints: the full state needed to continue bit for bit — per particle id, species,
-//! body, x, v, f (the integrator's f(t)), image counts and the MSD payload; the step; the
-//! observable accumulators. Written by rank 0 to `<path>.tmp`, then renamed, so a crash
+//! body, x, v, f (the integrator's f(t)), image counts, x at the last rebuild (the
+//! Lowe-Andersen order comes from that build) and the MSD payload; the step; the observable
+//! accumulators. Written by rank 0 to `<path>.tmp`, then renamed, so a crash
 //! mid-write never leaves a half checkpoint under the real name.
 
 use crate::output::h5::H5File;
@@ -8,14 +9,20 @@ use crate::particles::Particles;
 use std::path::Path;
 
 /// Words per particle before the extra payload.
-pub const FIXED_WORDS: usize = 15;
-const FORMAT: i64 = 1;
+pub const FIXED_WORDS: usize = 18;
+const FORMAT: i64 = 2;
 
-/// Appends this rank's owned particles as rows.
-pub fn pack_local(p: &Particles, out: &mut Vec<f64>) {
+/// Appends this rank's owned particles as rows; `x_built[i]` is particle i's position at
+/// the last rebuild.
+pub fn pack_local(p: &Particles, x_built: &[[f64; 3]], out: &mut Vec<f64>) {
+    assert_eq!(
+        x_built.len(),
+        p.n_local,
+        "one build position per owned particle"
+    );
     out.clear();
     let st = p.extra_stride;
-    for i in 0..p.n_local {
+    for (i, xb) in x_built.iter().enumerate().take(p.n_local) {
         out.push(p.id[i] as f64);
         out.push(p.species[i] as f64);
         out.push(p.body[i] as f64);
@@ -23,6 +30,7 @@ pub fn pack_local(p: &Particles, out: &mut Vec<f64>) {
         out.extend_from_slice(&p.v[i]);
         out.extend_from_slice(&p.f[i]);
         out.extend(p.image[i].iter().map(|&k| k as f64));
+        out.extend_from_slice(xb);
         out.extend_from_slice(&p.extra[i * st..(i + 1) * st]);
     }
 }
@@ -92,6 +100,13 @@ pub fn read(path: &Path) -> Result<Loaded, String> {
     let (rows, shape) = f.read_f64("/checkpoint/particles")?;
     if shape.len() != 2 || shape[1] < FIXED_WORDS {
         return Err(bad("particle table has the wrong shape"));
+    }
+    let format = f.get_attr_i64("/checkpoint", "format").unwrap_or(0);
+    if format != FORMAT {
+        return Err(format!(
+            "'{}': checkpoint format {format}, this dpd-par reads format {FORMAT} only (rerun from the start)",
+            path.display()
+        ));
     }
     let (observer, _) = f.read_f64("/checkpoint/observer")?;
     let step = read_attr_i64(&f, "step").ok_or_else(|| bad("no step attribute"))?;

@@ -117,6 +117,18 @@ impl Decomposition {
         let most = Self::max_ranks(bx.length[0], cell_min).max(1);
         let even = most / nranks * nranks;
         let ncx_global = if even >= nranks.max(3) { even } else { most };
+        Self::with_columns(bx, ncx_global, cell_min, rank, nranks)
+    }
+
+    /// Slabs of `ncx_global` columns of Lx / ncx_global (at least `cell_min` wide), shared
+    /// out as evenly as integers allow; y and z cells at least `cell_min` wide.
+    pub fn with_columns(
+        bx: &SimBox,
+        ncx_global: usize,
+        cell_min: f64,
+        rank: usize,
+        nranks: usize,
+    ) -> Self {
         let rc = cell_min;
         let ncy = (bx.length[1] / rc).floor() as usize;
         let ncz = (bx.length[2] / rc).floor() as usize;

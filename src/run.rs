@@ -160,26 +160,37 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
 
     // ---- set-up ----------------------------------------------------------------------
     let bx = SimBox::new(scene.box_length);
+    // Lowe-Andersen: the skin and the grid follow from the scene alone (they fix the sweep
+    // order), and the slabs are cut along the grid's columns.
     let la_grid = if scene.thermostat.kind == "lowe-andersen" {
-        Some(LaGrid::new(&bx, scene.rc).map_err(|(k, l)| {
+        let too_small = |(k, l): (usize, f64)| {
             Failure::Input(format!(
-                "{}: key 'box.length' = {:?}: Lowe-Andersen needs side {k} ({l}) to hold 4 cells of rc = {}",
+                "{}: key 'box.length' = {:?}: Lowe-Andersen needs side {k} ({l}) to hold 4 cells of at least rc = {}",
                 o.scene, scene.box_length, scene.rc
             ))
-        })?)
+        };
+        let skin = LaGrid::skin(&bx, scene.rc, scene.run.skin).map_err(too_small)?;
+        let grid = LaGrid::new(&bx, scene.rc + skin).map_err(too_small)?;
+        let skin = grid.filling_skin(scene.rc, 1.5 * skin);
+        Some((grid, skin))
     } else {
         None
     };
-    // Lowe-Andersen needs ghost layers of one grid cell plus half the skin (rc + skin >=
-    // w + skin/2), so a grid cell wider than rc asks for a skin of at least 2 (w - rc).
-    let wanted_skin = match &la_grid {
-        Some(g) => scene.run.skin.max(2.0 * (g.w[0] - scene.rc) * 1.001),
-        None => scene.run.skin,
+    let (skin, dec) = match &la_grid {
+        Some((g, skin)) => (
+            *skin,
+            Decomposition::with_columns(&bx, g.n[0], scene.rc + skin, t.rank(), t.size()),
+        ),
+        None => {
+            let skin = Decomposition::verlet_skin(&bx, scene.rc, t.size(), scene.run.skin);
+            (
+                skin,
+                Decomposition::new(&bx, scene.rc + skin, t.rank(), t.size()),
+            )
+        }
     };
-    let skin = Decomposition::verlet_skin(&bx, scene.rc, t.size(), wanted_skin);
-    let dec = Decomposition::new(&bx, scene.rc + skin, t.rank(), t.size());
-    if let Some(g) = &la_grid {
-        lowe_andersen_layout(&dec, g, skin).map_err(|e| {
+    if let Some((g, _)) = &la_grid {
+        lowe_andersen_layout(&dec, g).map_err(|e| {
             Failure::Input(format!(
                 "{}: key 'box.length' = {:?}: on {} rank(s): {e}",
                 o.scene,
@@ -275,8 +286,9 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
                     n_fluid + scene.particles.len()
                 )));
             }
+            // Particles start where they were at the last rebuild (`Engine::resume`).
             for r in l.rows.chunks_exact(l.width) {
-                let x = [r[3], r[4], r[5]];
+                let x = [r[15], r[16], r[17]];
                 if dec.owner(&x) == t.rank() {
                     let v = [r[6], r[7], r[8]];
                     p.push_local(
@@ -312,7 +324,7 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
         skin,
     );
     engine.step = start_step;
-    if let Some(grid) = la_grid {
+    if let Some((grid, _)) = la_grid {
         engine.enable_lowe_andersen(
             grid,
             th.rate * scene.run.dt,
@@ -365,8 +377,16 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
         w(f.set_attr_str("/particles/all/box", "boundary", "periodic"))?;
     }
 
-    if restart.is_none() {
-        engine.refresh_forces(t);
+    match &restart {
+        None => engine.refresh_forces(t),
+        Some(l) => {
+            let top = l.rows.chunks_exact(l.width).map(|r| r[0] as usize).max();
+            let mut now = vec![[f64::NAN; 3]; top.map_or(0, |m| m + 1)];
+            for r in l.rows.chunks_exact(l.width) {
+                now[r[0] as usize] = [r[3], r[4], r[5]];
+            }
+            engine.resume(t, &now);
+        }
     }
     let stop = stop_flag;
     let mut progress = Progress::new(start_step, total_steps, t.rank() == 0 && !o.quiet);
@@ -602,7 +622,7 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
             steps_done as f64 * n_part / loop_seconds.max(1e-9),
             engine.rebuilds,
             if engine.lowe_andersen().is_some() {
-                "migrations (Lowe-Andersen scenes need no neighbour list)"
+                "Lowe-Andersen list builds"
             } else {
                 "neighbour-list builds"
             }
@@ -907,7 +927,7 @@ fn write_checkpoint(
     rows: &mut Vec<f64>,
     gathered: &mut Vec<f64>,
 ) -> Result<(), Failure> {
-    checkpoint::pack_local(&e.p, rows);
+    checkpoint::pack_local(&e.p, e.built_positions(), rows);
     t.gather_f64(rows, gathered);
     let width = checkpoint::FIXED_WORDS + e.p.extra_stride;
     let r = if t.rank() == 0 {
@@ -1020,12 +1040,13 @@ fn print_startup(scene: &Scene, e: &Engine, ob: &Observer, counts: &[f64], start
     if let Some(la) = e.lowe_andersen() {
         let g = &la.grid;
         terms.push(format!(
-            "Lowe-Andersen thermostat (Gamma = {}, Gamma dt = {}, sequential over a {}x{}x{} cell grid in 8 colours)",
+            "Lowe-Andersen thermostat (Gamma = {}, Gamma dt = {}, sequential over a {}x{}x{} cell grid in 8 colours, pairs listed within rc + skin = {:.3})",
             scene.thermostat.rate,
             scene.thermostat.rate * scene.run.dt,
             g.n[0],
             g.n[1],
-            g.n[2]
+            g.n[2],
+            e.rc + e.skin()
         ));
     }
     if e.body_forces_active() {

@@ -10,13 +10,15 @@
 //!    b. **sort** owned particles by cell (contiguous cells, contiguous halo columns);
 //!    c. **borders**: first/last owned column -> neighbours' ghosts (id, species, x);
 //!    d. **forward** v~ to the ghosts (only when the pair force needs velocities);
-//!    e. cell list and half neighbour list within rc + skin (not with Lowe-Andersen);
+//!    e. cell list and half neighbour list within rc + skin; with Lowe-Andersen instead the
+//!    thermostat's list: the copies of the cell columns this rank sweeps, put in their cells
+//!    now, and their pairs within rc + skin in the sweep order (each pair on one rank only);
 //!
 //!    otherwise **forward** x (and v~) to the existing ghosts;
 //! 4. **forces**: neighbour-list pair loop (owner-computes, fixed point) + body forces;
-//!    with Lowe-Andersen instead: gather the thermostat's cell columns this rank sweeps,
-//!    find their pairs within rc in the sweep order (each pair on one rank only), sum the
-//!    conservative forces in fixed point and **reverse**-sum the ghost rows to their owners;
+//!    with Lowe-Andersen instead: the thermostat's listed pairs within rc now, in the sweep
+//!    order; their conservative forces in fixed point, the ghost rows **reverse**-summed to
+//!    their owners;
 //! 5. **integrate, second half**: v += dt/2 f/m;
 //! 6. **Lowe-Andersen** (only when it is the thermostat), on the pairs of step 4: forward v
 //!    to the ghosts, the exchanges of the four colours with even x-corner, **reverse**
@@ -132,10 +134,6 @@ pub struct LoweState {
     /// Frame columns `c0..=c1` this rank sweeps (corners `c0..c1`).
     c0: usize,
     c1: usize,
-    /// Per copy (owned and ghost), fixed at each rebuild: global column then, and the frame
-    /// column then (global column plus the periodic shift the halo applied).
-    col_built: Vec<u32>,
-    frame_built: Vec<i64>,
     ghost_v: Vec<[f64; 3]>,
     ghost_acc: Vec<[i64; 3]>,
     changed: Vec<bool>,
@@ -202,14 +200,12 @@ impl Engine {
         n_bodies: usize,
         frozen_own_mass: bool,
     ) {
-        let (c0, c1) = la_columns(&self.dec, &grid, self.dec.rank);
+        let (c0, c1) = la_columns(&self.dec, self.dec.rank);
         self.la = Some(LoweState {
             thermostat: LoweAndersen::new(prob, kt, seed),
             grid,
             c0,
             c1,
-            col_built: Vec::new(),
-            frame_built: Vec::new(),
             ghost_v: Vec::new(),
             ghost_acc: Vec::new(),
             changed: Vec::new(),
@@ -219,7 +215,7 @@ impl Engine {
             frozen_own_mass,
         });
         if self.built {
-            self.mark_la_frames();
+            self.build_la();
         }
     }
 
@@ -283,6 +279,28 @@ impl Engine {
         self.compute_forces(t);
     }
 
+    /// Continues from a checkpoint whose particles were loaded at their positions of the
+    /// last rebuild: rebuilds from those, as the interrupted run did (the Lowe-Andersen
+    /// order comes from that build, and the next rebuild step from those positions), then
+    /// moves every particle to `now[id]`. Forces come from the checkpoint.
+    pub fn resume(&mut self, t: &dyn Transport, now: &[[f64; 3]]) {
+        self.rebuild(t);
+        for i in 0..self.p.n_local {
+            self.p.x[i] = now[self.p.id[i] as usize];
+        }
+        let vt = if self.pair.needs_velocity() {
+            Some(&mut self.p.vt[..])
+        } else {
+            None
+        };
+        self.halo.forward(t, &mut self.p.x, vt);
+    }
+
+    /// Owned particles' positions at the last rebuild (checkpoints keep them).
+    pub fn built_positions(&self) -> &[[f64; 3]] {
+        &self.x_built
+    }
+
     /// One full step t -> t + dt (see the module doc for the order).
     pub fn step(&mut self, t: &dyn Transport) {
         self.integrator
@@ -318,60 +336,16 @@ impl Engine {
         self.timers.lap(Section::Integrate);
     }
 
-    /// Step 4 with Lowe-Andersen: the cell columns this rank sweeps are gathered, every pair
-    /// within rc of their blocks is found once (in the order step 6 needs) and its
-    /// conservative force summed in fixed point; the rows of ghost copies go back to their
-    /// owners. Replaces the neighbour-list loop: the pairs are needed in this order anyway.
+    /// Step 4 with Lowe-Andersen: the thermostat's listed pairs within rc now (in the order
+    /// step 6 needs), their conservative forces summed in fixed point; the rows of ghost
+    /// copies go back to their owners. Replaces the neighbour-list loop: the pairs are
+    /// needed in this order anyway.
     fn lowe_andersen_forces(&mut self, t: &dyn Transport) -> Option<Overflow> {
         let la = self.la.as_mut()?;
         let p = &self.p;
         let (n, total) = (p.n_local, p.n_total());
-        let ncol = la.grid.n[0] as i64;
-        la.copies.clear();
-        for i in 0..total {
-            let x = &p.x[i];
-            // Frame column from the column moved since the rebuild (at most one either way):
-            // integers only, so every rank places a particle in the same cell.
-            let g = la.grid.cell(0, x[0]) as i64;
-            let mut d = g - la.col_built[i] as i64;
-            if d > ncol / 2 {
-                d -= ncol;
-            } else if d < -ncol / 2 {
-                d += ncol;
-            }
-            let f = la.frame_built[i] + d;
-            if f >= la.c0 as i64 && f <= la.c1 as i64 {
-                la.copies.push(LaCopy {
-                    src: i as u32,
-                    id: p.id[i],
-                    x_shift: ((f - g) / ncol) as f64 * self.bx.length[0],
-                    col: (f - la.c0 as i64) as usize,
-                    cell_y: la.grid.cell(1, x[1]),
-                    cell_z: la.grid.cell(2, x[2]),
-                });
-            }
-        }
-        let species = &self.species;
-        let frozen_own_mass = la.frozen_own_mass;
-        la.work.fill(
-            la.c0,
-            la.c1 - la.c0 + 1,
-            la.grid.n[1],
-            la.grid.n[2],
-            &la.copies,
-            |s| {
-                let s = s as usize;
-                let sp = p.species[s];
-                let own = species.inv_mass[sp as usize];
-                let (im, im_mu) = match (species.frozen[sp as usize], frozen_own_mass) {
-                    (false, _) => (own, own),
-                    (true, false) => (0.0, 0.0),
-                    (true, true) => (0.0, own),
-                };
-                (p.x[s], sp, im, im_mu, p.body[s])
-            },
-        );
-        la.work.find_pairs(&self.bx, self.rc);
+        la.work.load_x(|s| p.x[s as usize]);
+        la.work.select(&self.bx, self.rc);
         self.timers.lap(Section::Neighbour);
         let tables = &self.tables;
         let overflow = match &self.pair {
@@ -443,17 +417,17 @@ impl Engine {
         }
     }
 
-    /// After a rebuild: each copy's global column and frame column (owned: the global
-    /// column; ghosts: shifted by one period when the halo wrapped them around the box).
-    fn mark_la_frames(&mut self) {
+    /// Step 3e with Lowe-Andersen: the copies (owned and ghost) whose frame column (global
+    /// column plus the periodic shift the halo applied to a ghost) is swept here, put in
+    /// their cells at the present positions, and their pairs within rc + skin listed.
+    fn build_la(&mut self) {
         let Some(la) = self.la.as_mut() else { return };
         let p = &self.p;
         let ncol = la.grid.n[0] as i64;
         let last = self.dec.nranks - 1;
-        la.col_built.clear();
-        la.frame_built.clear();
+        la.copies.clear();
         for i in 0..p.n_total() {
-            let c = la.grid.cell(0, p.x[i][0]);
+            let x = &p.x[i];
             let shift = if i < p.n_local {
                 0
             } else if i < self.halo.ghosts_left.1 {
@@ -461,9 +435,32 @@ impl Engine {
             } else {
                 (self.dec.rank == last) as i64
             };
-            la.col_built.push(c as u32);
-            la.frame_built.push(c as i64 + shift * ncol);
+            let f = la.grid.cell(0, x[0]) as i64 + shift * ncol;
+            if f >= la.c0 as i64 && f <= la.c1 as i64 {
+                la.copies.push(LaCopy {
+                    src: i as u32,
+                    id: p.id[i],
+                    col: (f - la.c0 as i64) as usize,
+                    cell_y: la.grid.cell(1, x[1]),
+                    cell_z: la.grid.cell(2, x[2]),
+                });
+            }
         }
+        let species = &self.species;
+        let frozen_own_mass = la.frozen_own_mass;
+        la.work
+            .fill(la.c0, la.c1 - la.c0 + 1, la.grid.n, &la.copies, |s| {
+                let s = s as usize;
+                let sp = p.species[s];
+                let own = species.inv_mass[sp as usize];
+                let (im, im_mu) = match (species.frozen[sp as usize], frozen_own_mass) {
+                    (false, _) => (own, own),
+                    (true, false) => (0.0, 0.0),
+                    (true, true) => (0.0, own),
+                };
+                (p.x[s], sp, im, im_mu, p.body[s])
+            });
+        la.work.build_list(&self.bx, self.rc + self.skin);
     }
 
     /// True when an owned particle moved more than skin/2 since the build (or there is no
@@ -497,15 +494,16 @@ impl Engine {
             self.halo.forward(t, &mut self.p.vt, None);
         }
         self.timers.lap(Section::Comm);
-        // Lowe-Andersen scenes find their pairs in the thermostat's cells (step 4).
-        if self.la.is_none() {
+        // Lowe-Andersen scenes list their pairs in the thermostat's cells and order.
+        if self.la.is_some() {
+            self.build_la();
+        } else {
             self.build_list();
         }
         self.x_built.clear();
         self.x_built.extend_from_slice(&self.p.x[..self.p.n_local]);
         self.built = true;
         self.rebuilds += 1;
-        self.mark_la_frames();
         self.timers.lap(Section::Neighbour);
     }
 
@@ -639,35 +637,27 @@ impl Engine {
     }
 }
 
-/// Frame columns `(c0, c1)` of the Lowe-Andersen grid whose corners `rank` sweeps: from the
-/// grid column holding the slab's left edge to the one holding its right edge, so the swept
-/// cells reach at most one grid column beyond the slab on either side. Integer arithmetic,
-/// so all ranks agree.
-pub fn la_columns(dec: &Decomposition, grid: &LaGrid, rank: usize) -> (usize, usize) {
-    let start = |r: usize| dec.columns_before(r) * grid.n[0] / dec.ncx_global;
-    (start(rank), start(rank + 1))
+/// Frame columns `(c0, c1)` of the Lowe-Andersen grid whose corners `rank` sweeps: the
+/// columns of its slab (Lowe-Andersen slabs are cut along the grid's columns) and the first
+/// one of its right neighbour, which its ghosts hold.
+pub fn la_columns(dec: &Decomposition, rank: usize) -> (usize, usize) {
+    (dec.columns_before(rank), dec.columns_before(rank + 1))
 }
 
-/// Checks that the slabs suit the Lowe-Andersen sweep: every rank sweeps at least two grid
-/// columns, and its ghost layer (one Verlet column) covers one grid column plus half the
-/// skin beyond the slab on both sides, so every particle of the swept columns is present.
-pub fn lowe_andersen_layout(dec: &Decomposition, grid: &LaGrid, skin: f64) -> Result<(), String> {
+/// Checks that the slabs suit the Lowe-Andersen sweep: they are cut along the grid's
+/// columns (so a ghost layer is one grid column), and every rank sweeps at least two.
+pub fn lowe_andersen_layout(dec: &Decomposition, grid: &LaGrid) -> Result<(), String> {
+    assert_eq!(dec.ncx_global, grid.n[0], "slabs must follow the grid");
     for r in 0..dec.nranks {
-        let (c0, c1) = la_columns(dec, grid, r);
-        if c1 < c0 + 2 {
+        let k = dec.columns_of(r);
+        if k < 2 {
             return Err(format!(
-                "rank {r} would sweep {} Lowe-Andersen cell columns (needs 2, each >= rc); use fewer ranks",
-                c1.saturating_sub(c0)
+                "rank {r} would sweep {k} Lowe-Andersen cell columns (needs 2; the grid has {} columns of {:.4} >= rc + skin); use at most {} ranks",
+                grid.n[0],
+                grid.w[0],
+                grid.n[0] / 2
             ));
         }
-    }
-    // Slab edges lie at most one grid column from the swept range's, on either side.
-    let reach = grid.w[0] + 0.5 * skin;
-    if dec.cell[0] < reach {
-        return Err(format!(
-            "ghost layer {:.4} is thinner than one Lowe-Andersen cell plus half the skin ({reach:.4}); change box.length along x or run.skin",
-            dec.cell[0]
-        ));
     }
     Ok(())
 }

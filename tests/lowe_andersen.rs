@@ -8,7 +8,7 @@ use common::*;
 /// Two species (one twice as heavy), a frozen body with drag, a body force, MSD payload.
 const MIXED: &str = r#"
 [box]
-length = [8, 6, 7]
+length = [11, 6, 7]
 [fluid]
 density = 3.0
 a = 25.0
@@ -25,7 +25,7 @@ species = "bead"
 position = [4.0, 3.0, 3.5]
 [[particles]]
 species = "bead"
-position = [7.99, 0.01, 6.99]
+position = [10.99, 0.01, 6.99]
 [[particles]]
 species = "heavy"
 position = [0.02, 3.0, 3.0]
@@ -64,7 +64,7 @@ fn lowe_andersen_is_byte_identical_on_1_2_3_4_ranks() {
         }
     }
     // The drag includes the momentum the exchanges give the beads: it balances the body
-    // force only with it (N_free f = 3 * 336 * 0.01 = 10.08 in x, within noise).
+    // force only with it (N_free f = 3 * 462 * 0.01 = 13.86 in x, within noise).
     let (fx, err) = result(&dir.join("r1.h5"), "drag_x");
     assert!(fx.is_finite() && err > 0.0, "drag_x {fx} +- {err}");
 }

@@ -4,21 +4,30 @@
 //! For every pair within rc, with probability Gamma dt: mu = m_i m_j / (m_i + m_j),
 //! u = (v_i - v_j) . e_ij, u' ~ N(0, kBT / mu), dp = mu (u' - u) e_ij, v_i += dp / m_i,
 //! v_j -= dp / m_j. Each exchange reads the velocities the previous one left, so the order
-//! is part of the result. The order used here (`../shared/design/rank-invariance.md`):
-//! - a global grid of `n` cells per axis (even, >= 4, each >= rc), fixed by box and rc;
+//! is part of the result. The order used here (`../shared/design/rank-invariance.md`, with
+//! a Verlet list):
+//! - a global grid of `n` cells per axis (even, >= 4, each >= rc + skin), fixed by the box,
+//!   rc and the skin;
+//! - at every rebuild (its steps are the same on any rank count) each particle is put in
+//!   the cell of its position then, and every pair within rc + skin is recorded; between
+//!   rebuilds particles move less than skin/2, so every pair within rc is on the record;
 //! - a pair's home block is the 2x2x2 block whose corner is the componentwise (periodic)
 //!   minimum of the two cells; blocks are coloured by the parity of their corner;
 //! - colours run one after another (x-parity slowest); blocks of one colour share no cell,
-//!   so they commute and may run on any rank in any order;
+//!   hence no particle, so they commute and may run on any rank in any order;
 //! - inside a block, the 14 cell pairs run in a fixed order, and inside a cell pair the
-//!   particles run in global id order.
+//!   particles run in global id order;
+//! - each step sweeps the recorded pairs that are within rc now, in the recorded order.
+//!
+//! Separations are the minimum image of raw (wrapped) positions, d + s with s in {+0, +-L}
+//! ([`min_image_axis`]), so every rank computes the same bits for a pair.
 //!
 //! A frozen partner (Sec. III B's fixed particle) relaxes the free particle's u by
 //! alpha = mu / m_free per exchange, with the noise that keeps the Maxwell distribution:
 //! alpha = m_frozen / (m_free + m_frozen) with the species mass (the default; 1/2 for equal
 //! masses), 1 for an infinite mass.
 //!
-//! This module is pure physics: it finds the pairs (also for the conservative forces) and
+//! This module is pure physics: it records the pairs (also for the conservative forces) and
 //! sweeps them in a [`LaWork`] set that the engine filled with the copies (owned and ghost)
 //! of the cell columns a rank is responsible for.
 
@@ -38,12 +47,15 @@ pub struct LaGrid {
 }
 
 impl LaGrid {
-    /// The largest even cell count with cells at least `rc` wide, per axis; an axis that
-    /// allows fewer than 4 is an error (the block colouring needs two blocks per axis).
-    pub fn new(bx: &SimBox, rc: f64) -> Result<Self, (usize, f64)> {
+    /// The largest even cell count with cells at least `width` (rc + skin) wide, per axis;
+    /// an axis that allows fewer than 4 is an error (the colouring needs two blocks an axis).
+    /// Widths are L/n and their inverses 1/(L/n), the same expressions as the slabs' columns
+    /// ([`crate::domain::Decomposition::with_columns`]), so both put a particle in the same
+    /// column.
+    pub fn new(bx: &SimBox, width: f64) -> Result<Self, (usize, f64)> {
         let mut n = [0; 3];
         for k in 0..3 {
-            let most = (bx.length[k] / rc).floor() as usize;
+            let most = (bx.length[k] / width).floor() as usize;
             n[k] = most - most % 2;
             if n[k] < 4 {
                 return Err((k, bx.length[k]));
@@ -61,10 +73,49 @@ impl LaGrid {
         })
     }
 
+    /// The skin of a Lowe-Andersen scene: `wanted`, shrunk so that every side holds four
+    /// cells of rc + skin. It decides the rebuild steps and so the sweep order, hence it
+    /// depends on the scene alone, never on the rank count. A side shorter than 4 rc is an
+    /// error (its index and length).
+    pub fn skin(bx: &SimBox, rc: f64, wanted: f64) -> Result<f64, (usize, f64)> {
+        let mut room = f64::INFINITY;
+        for k in 0..3 {
+            let r = bx.length[k] / 4.0 - rc;
+            if r < 0.0 {
+                return Err((k, bx.length[k]));
+            }
+            room = room.min(r);
+        }
+        Ok(wanted.min(0.999 * room).max(0.0))
+    }
+
+    /// The skin grown into the narrowest cell (reach rc + skin just below its width), at
+    /// most `cap`. The cells are that wide anyway, and fewer rebuilds paid for the longer
+    /// list up to about 1.5x the default skin: +2.5 % with 0.43 against 0.3 on the 20^3
+    /// bench, while 0.67 against 0.3 (or 0.45) was 4 % slower in a 10^3 box.
+    pub fn filling_skin(&self, rc: f64, cap: f64) -> f64 {
+        let w = self.w[0].min(self.w[1]).min(self.w[2]);
+        (0.999 * (w - rc)).min(cap).max(0.0)
+    }
+
     /// Global cell index along axis `k` of a wrapped coordinate.
     #[inline(always)]
     pub fn cell(&self, k: usize, x: f64) -> usize {
         ((x * self.inv_w[k]) as usize).min(self.n[k] - 1)
+    }
+}
+
+/// Minimum image of one coordinate difference `d` on a side `l` (`half` = l/2), with its
+/// shift code (0: +0, 2: +L, 3: -L, the index into `[0, -0, L, -L]`): d + s, s the one
+/// shift that brings d into [-L/2, L/2]. The vector select does the same operations.
+#[inline(always)]
+pub fn min_image_axis(d: f64, l: f64, half: f64) -> (f64, u8) {
+    if d > half {
+        (d + (-l), 3)
+    } else if d < -half {
+        (d + l, 2)
+    } else {
+        (d + 0.0, 0)
     }
 }
 
@@ -108,11 +159,13 @@ const fn block_pairs() -> [(usize, usize); 14] {
 }
 
 /// The copies one rank sweeps: cell columns `c0..=c1` (frame columns, `c1 - c0 >= 2`) of
-/// the global grid, all y and z cells, entries sorted by (cell, id).
+/// the global grid, all y and z cells, entries sorted by (cell at the rebuild, id).
 #[derive(Default)]
 pub struct LaWork {
     pub c0: usize,
     pub ncols: usize,
+    /// The global grid's column count, and its cells along y and z.
+    pub nx: usize,
     pub ny: usize,
     pub nz: usize,
     /// First entry of every cell, plus the end.
@@ -133,13 +186,15 @@ pub struct LaWork {
     pub src: Vec<u32>,
     /// Local column (0..ncols) of each entry.
     pub col: Vec<u16>,
-    /// Per local column: the periodic x shift its copies carry (0 or a multiple of Lx).
-    pub col_shift: Vec<f64>,
     // Counting-sort scratch.
     cell_of: Vec<u32>,
     order: Vec<u32>,
     cursor: Vec<u32>,
-    /// The pairs within rc in sweep order (lower id first), the periodic shift of each
+    /// The pairs within rc + skin at the rebuild, in sweep order (lower id first), and where
+    /// each colour starts.
+    pub list: Vec<[u32; 2]>,
+    pub list_colour_start: [usize; 9],
+    /// This step's pairs within rc, in sweep order, the code of each one's periodic shift
     /// ([`LaWork::separation`]), and where each colour starts.
     pub pairs: Vec<[u32; 2]>,
     pub shifts: Vec<u8>,
@@ -158,14 +213,13 @@ pub struct LaWork {
     xs: [Vec<f64>; 3],
     /// Some entry has 1/m = 0.
     any_frozen: bool,
-    /// Skip the vector pass (tests compare both).
+    /// Skip the vector passes (tests compare both).
     scalar_only: bool,
     /// One block's candidates (entry, entry), cell pair by cell pair; only a prefix is
     /// valid, cell pair p ends at `cand_end[p]`.
     cand_i: Vec<u32>,
     cand_j: Vec<u32>,
     cand_end: [usize; 14],
-    hits: pair_simd::BlockHits,
     force_batch: ForceBatch,
 }
 
@@ -185,32 +239,6 @@ struct ForceBatch {
     noise: Vec<f64>,
 }
 
-/// The code of a pair's shift, two bits an axis indexing `values` (+0, -0, +L, -L; zeros
-/// told apart by sign). Cell shifts are 0 or one box length an axis, so nothing else
-/// occurs. The code of the negated shift is this one with the low bit of each axis flipped
-/// ([`NEGATE_SHIFT`]).
-#[inline]
-pub fn shift_code(s: [f64; 3], values: &[[f64; 4]; 3]) -> u8 {
-    let mut code = 0;
-    for a in 0..3 {
-        let (v, l) = (s[a], values[a][2]);
-        let k = if v == 0.0 {
-            v.is_sign_negative() as u8
-        } else if v == l {
-            2
-        } else if v == -l {
-            3
-        } else {
-            panic!("Lowe-Andersen cell shift {v} is not 0 or +-{l}")
-        };
-        code |= k << (2 * a);
-    }
-    code
-}
-
-/// XOR with a shift code: the code of the negated shift.
-pub const NEGATE_SHIFT: u8 = 0b01_01_01;
-
 /// [`LaWork::separation`] from its parts.
 #[inline(always)]
 fn separation(
@@ -228,8 +256,6 @@ fn separation(
 pub struct LaCopy {
     pub src: u32,
     pub id: u32,
-    /// Periodic shift of this copy along x (a multiple of Lx).
-    pub x_shift: f64,
     pub col: usize,
     pub cell_y: usize,
     pub cell_z: usize,
@@ -241,20 +267,20 @@ impl LaWork {
         self.src.len()
     }
 
-    /// Sorts the offered copies by (cell, id) and gathers their state. `get(src)` returns
+    /// At a rebuild: sorts the offered copies by (cell, id) and gathers their state. `get(src)` returns
     /// (x, species, 1/m or 0, 1/m of the reduced mass, body); velocities come later
     /// ([`LaWork::load_v`]).
     pub fn fill(
         &mut self,
         c0: usize,
         ncols: usize,
-        ny: usize,
-        nz: usize,
+        [nx, ny, nz]: [usize; 3],
         copies: &[LaCopy],
         get: impl Fn(u32) -> ([f64; 3], u16, f64, f64, u16),
     ) {
         self.c0 = c0;
         self.ncols = ncols;
+        self.nx = nx;
         self.ny = ny;
         self.nz = nz;
         let ncell = ncols * ny * nz;
@@ -296,8 +322,6 @@ impl LaWork {
         for v in self.xs.iter_mut() {
             v.resize(n + SLACK, 0.0);
         }
-        self.col_shift.clear();
-        self.col_shift.resize(ncols, 0.0);
         let mut any_frozen = false;
         for (e, &k) in self.order.iter().enumerate() {
             let c = &copies[k as usize];
@@ -313,7 +337,6 @@ impl LaWork {
             self.body[e] = body;
             self.src[e] = c.src;
             self.col[e] = c.col as u16;
-            self.col_shift[c.col] = c.x_shift;
         }
         self.any_frozen = any_frozen;
         // The padding the vector passes may load.
@@ -330,147 +353,181 @@ impl LaWork {
         self.v.extend(self.src.iter().map(|&s| v(s)));
     }
 
-    /// Records every pair within rc (but frozen-frozen ones) of the blocks whose corner
-    /// column is swept here, in the global order: colour by colour (x-parity slowest), block
-    /// by block, the 14 cell pairs of a block in `BLOCK_PAIRS` order, particles in id order.
-    /// `colour_start[c]` is the first pair of colour c. Entries must be `fill`ed.
-    pub fn find_pairs(&mut self, bx: &SimBox, rc: f64) {
-        let rc2 = rc * rc;
-        self.pairs.clear();
-        self.shifts.clear();
+    /// Positions of every entry from its source: raw (wrapped) coordinates, as each step
+    /// moved them since the rebuild.
+    pub fn load_x(&mut self, x: impl Fn(u32) -> [f64; 3]) {
+        let [xs, ys, zs] = &mut self.xs;
+        for (e, &s) in self.src.iter().enumerate() {
+            let p = x(s);
+            (xs[e], ys[e], zs[e]) = (p[0], p[1], p[2]);
+        }
+    }
+
+    /// At a rebuild: records every pair within `reach` = rc + skin (but frozen-frozen ones)
+    /// of the blocks whose corner column is swept here, in the global order: colour by
+    /// colour (x-parity slowest), block by block, the 14 cell pairs of a block in
+    /// `BLOCK_PAIRS` order, particles in id order. `list_colour_start[c]` is the first pair
+    /// of colour c. Entries must be `fill`ed.
+    pub fn build_list(&mut self, bx: &SimBox, reach: f64) {
+        let reach2 = reach * reach;
+        self.list.clear();
         self.shift_values = bx.length.map(|l| [0.0, -0.0, l, -l]);
         let (ny, nz) = (self.ny, self.nz);
         for colour in 0..8 {
-            self.colour_start[colour] = self.pairs.len();
+            self.list_colour_start[colour] = self.list.len();
             let (px, py, pz) = (colour >> 2, (colour >> 1) & 1, colour & 1);
             let mut jx = (px + 2 - self.c0 % 2) % 2;
             while jx + 1 < self.ncols {
                 for ky in (py..ny).step_by(2) {
                     for kz in (pz..nz).step_by(2) {
-                        self.block_pairs(bx, rc2, [jx, ky, kz]);
+                        self.block_list(bx, reach2, [jx, ky, kz]);
                     }
                 }
                 jx += 2;
             }
         }
-        self.colour_start[8] = self.pairs.len();
+        self.list_colour_start[8] = self.list.len();
     }
 
-    fn block_pairs(&mut self, bx: &SimBox, rc2: f64, corner: [usize; 3]) {
+    fn block_list(&mut self, bx: &SimBox, reach2: f64, corner: [usize; 3]) {
         let (ny, nz) = (self.ny, self.nz);
-        // The +1 cell along y and z, wrapped, with the shift that makes it adjacent.
-        let (y1, sy) = if corner[1] + 1 == ny {
-            (0, bx.length[1])
-        } else {
-            (corner[1] + 1, 0.0)
-        };
-        let (z1, sz) = if corner[2] + 1 == nz {
-            (0, bx.length[2])
-        } else {
-            (corner[2] + 1, 0.0)
-        };
-        // The block's 8 cells (index 4 ox + 2 oy + oz): entry range and frame shift (x per
-        // column, y and z where the block wraps).
-        let mut cells = [(0usize, 0usize, [0.0f64; 3]); 8];
+        // The block's 8 cells (index 4 ox + 2 oy + oz) as entry ranges; y and z wrap.
+        let mut cells = [(0usize, 0usize); 8];
         for (o, c) in cells.iter_mut().enumerate() {
             let (ox, oy, oz) = (o >> 2, (o >> 1) & 1, o & 1);
-            let y = if oy == 0 { corner[1] } else { y1 };
-            let z = if oz == 0 { corner[2] } else { z1 };
+            let y = (corner[1] + oy) % ny;
+            let z = (corner[2] + oz) % nz;
             let k = ((corner[0] + ox) * ny + y) * nz + z;
-            let shift = [
-                self.col_shift[corner[0] + ox],
-                oy as f64 * sy,
-                oz as f64 * sz,
-            ];
-            *c = (self.start[k] as usize, self.start[k + 1] as usize, shift);
+            *c = (self.start[k] as usize, self.start[k + 1] as usize);
         }
-        if !self.scalar_only && pair_simd::available() && cells.iter().all(|c| c.1 - c.0 <= 8) {
-            // Both passes below at once, the cells in registers (nearly every block at
-            // density 3), with the same result.
-            let [xs, ys, zs] = &self.xs;
-            let e = pair_simd::LaEntries {
-                xs: [xs, ys, zs],
-                id: &self.id,
-                inv_m: &self.inv_m,
-                any_frozen: self.any_frozen,
-            };
-            // SAFETY: AVX-512F was detected; the cells hold at most 8; e is padded.
-            #[cfg(target_arch = "x86_64")]
-            unsafe {
-                pair_simd::block_pairs(
-                    &e,
-                    &cells,
-                    &BLOCK_PAIRS,
-                    rc2,
-                    &self.shift_values,
-                    &mut self.hits,
-                    &mut self.pairs,
-                    &mut self.shifts,
-                )
-            };
-            return;
-        }
-        // Pass 1 over the block's cell pairs, in `BLOCK_PAIRS` order, branch-free (the
-        // cut-off test is a coin flip for the branch predictor): every candidate is written
-        // and the count advances only for those within rc. Pass 2 records those.
+        // Pass 1 over the block's cell pairs, in `BLOCK_PAIRS` order: the candidates within
+        // reach. Pass 2 records them.
         let room: usize = BLOCK_PAIRS
             .iter()
             .map(|&(a, b)| (cells[a].1 - cells[a].0) * (cells[b].1 - cells[b].0))
-            .sum();
+            .sum::<usize>()
+            + 16;
         if self.cand_i.len() < room {
             self.cand_i.resize(room.next_power_of_two(), 0);
             self.cand_j.resize(room.next_power_of_two(), 0);
         }
-        let [xs, ys, zs] = &self.xs;
-        let mut m = 0;
-        for (p, &(a, b)) in BLOCK_PAIRS.iter().enumerate() {
-            let (a0, a1, sa) = cells[a];
-            let (b0, b1, sb) = cells[b];
-            let rel = [sa[0] - sb[0], sa[1] - sb[1], sa[2] - sb[2]];
-            for i in a0..a1 {
-                let xi = [xs[i], ys[i], zs[i]];
-                let j0 = if a == b { i + 1 } else { b0 };
-                for j in j0..b1 {
-                    let d0 = (xi[0] - xs[j]) + rel[0];
-                    let d1 = (xi[1] - ys[j]) + rel[1];
-                    let d2 = (xi[2] - zs[j]) + rel[2];
-                    let r2 = d0 * d0 + d1 * d1 + d2 * d2;
-                    self.cand_i[m] = i as u32;
-                    self.cand_j[m] = j as u32;
-                    m += (r2 < rc2 && r2 > 0.0) as usize;
-                }
+        let l = bx.length;
+        // Only a block on a periodic face (frame column nx is grid column 0) has pairs that
+        // need a minimum-image shift.
+        let wraps =
+            corner[1] + 1 == ny || corner[2] + 1 == nz || self.c0 + corner[0] + 1 >= self.nx;
+        let simd = !self.scalar_only && pair_simd::available();
+        if simd {
+            // SAFETY: AVX-512F was detected; xs is padded; the candidate arrays hold every
+            // combination plus 16.
+            #[cfg(target_arch = "x86_64")]
+            unsafe {
+                let xs = [&self.xs[0][..], &self.xs[1][..], &self.xs[2][..]];
+                pair_simd::la_block_candidates(
+                    xs,
+                    &cells,
+                    &BLOCK_PAIRS,
+                    l,
+                    reach2,
+                    wraps,
+                    &mut self.cand_i,
+                    &mut self.cand_j,
+                    &mut self.cand_end,
+                );
             }
-            self.cand_end[p] = m;
+        } else {
+            // Branch-free (the reach test is a coin flip for the branch predictor): every
+            // candidate is written and the count advances only for those within reach.
+            let h = l.map(|v| 0.5 * v);
+            let [xs, ys, zs] = &self.xs;
+            let mut m = 0;
+            for (p, &(a, b)) in BLOCK_PAIRS.iter().enumerate() {
+                let (a0, a1) = cells[a];
+                let (b0, b1) = cells[b];
+                for i in a0..a1 {
+                    let xi = [xs[i], ys[i], zs[i]];
+                    let j0 = if a == b { i + 1 } else { b0 };
+                    for j in j0..b1 {
+                        let d0 = min_image_axis(xi[0] - xs[j], l[0], h[0]).0;
+                        let d1 = min_image_axis(xi[1] - ys[j], l[1], h[1]).0;
+                        let d2 = min_image_axis(xi[2] - zs[j], l[2], h[2]).0;
+                        let r2 = d0 * d0 + d1 * d1 + d2 * d2;
+                        self.cand_i[m] = i as u32;
+                        self.cand_j[m] = j as u32;
+                        m += (r2 < reach2) as usize;
+                    }
+                }
+                self.cand_end[p] = m;
+            }
         }
-        let mut from = 0;
-        for (p, &(a, b)) in BLOCK_PAIRS.iter().enumerate() {
-            let (sa, sb) = (cells[a].2, cells[b].2);
-            // (x_i - x_j) + (s_a - s_b) per axis is exactly what the minimum image gives
-            // for a pair within rc (its shift is +-L or 0, added once), so the cut-off test
-            // agrees to the bit with every other rank's.
-            let rel = [sa[0] - sb[0], sa[1] - sb[1], sa[2] - sb[2]];
-            // Pass 2: canonical orientation (lower id first), separation recomputed the
-            // same way, frozen-frozen pairs dropped.
-            let (id, inv_m) = (&self.id[..], &self.inv_m[..]);
-            let to = self.cand_end[p];
-            for (&i, &j) in self.cand_i[from..to].iter().zip(&self.cand_j[from..to]) {
-                let (i, j) = (i as usize, j as usize);
-                let swap = id[i] > id[j];
-                let (lo, hi) = if swap { (j, i) } else { (i, j) };
-                if inv_m[lo] + inv_m[hi] == 0.0 {
-                    continue;
-                }
-                let sign = if swap { -1.0 } else { 1.0 };
-                self.pairs.push([lo as u32, hi as u32]);
-                self.shifts
-                    .push(shift_code(rel.map(|r| sign * r), &self.shift_values));
+        let m = self.cand_end[13];
+        // Pass 2: canonical orientation (lower id first), frozen-frozen pairs dropped.
+        let (id, inv_m) = (&self.id[..], &self.inv_m[..]);
+        let (ci, cj) = (&self.cand_i[..m], &self.cand_j[..m]);
+        let done = if simd {
+            // SAFETY: AVX-512F was detected; candidates index the entries.
+            #[cfg(target_arch = "x86_64")]
+            unsafe {
+                pair_simd::la_orient(ci, cj, id, inv_m, self.any_frozen, &mut self.list)
             }
-            from = to;
+            #[cfg(not(target_arch = "x86_64"))]
+            0
+        } else {
+            0
+        };
+        for (&i, &j) in ci[done..].iter().zip(&cj[done..]) {
+            let (i, j) = (i as usize, j as usize);
+            let (lo, hi) = if id[i] > id[j] { (j, i) } else { (i, j) };
+            if inv_m[lo] + inv_m[hi] != 0.0 {
+                self.list.push([lo as u32, hi as u32]);
+            }
         }
     }
 
-    /// (d, r^2) of recorded pair `k`: d = (x_lo - x_hi) + s, s its periodic shift (+-(s_a -
-    /// s_b) of its cells), the very operations of the pair search, so the bits it tested.
+    /// Every step, after [`LaWork::load_x`]: the recorded pairs within rc now (r > 0), in
+    /// the recorded order, into `pairs`, `shifts` and `colour_start`.
+    pub fn select(&mut self, bx: &SimBox, rc: f64) {
+        let rc2 = rc * rc;
+        let (l, h) = (bx.length, bx.length.map(|v| 0.5 * v));
+        self.shift_values = l.map(|v| [0.0, -0.0, v, -v]);
+        self.pairs.clear();
+        self.shifts.clear();
+        let simd = !self.scalar_only && pair_simd::available() && self.entries() < (1 << 31);
+        for colour in 0..8 {
+            self.colour_start[colour] = self.pairs.len();
+            let list =
+                &self.list[self.list_colour_start[colour]..self.list_colour_start[colour + 1]];
+            let done = if simd {
+                // SAFETY: AVX-512F was detected; list entries index `xs`, which is padded,
+                // and are below 2^31.
+                #[cfg(target_arch = "x86_64")]
+                unsafe {
+                    let xs = [&self.xs[0][..], &self.xs[1][..], &self.xs[2][..]];
+                    pair_simd::la_select(list, xs, l, rc2, &mut self.pairs, &mut self.shifts)
+                }
+                #[cfg(not(target_arch = "x86_64"))]
+                0
+            } else {
+                0
+            };
+            let [xs, ys, zs] = &self.xs;
+            for &[lo, hi] in &list[done..] {
+                let (lo, hi) = (lo as usize, hi as usize);
+                let (d0, c0) = min_image_axis(xs[lo] - xs[hi], l[0], h[0]);
+                let (d1, c1) = min_image_axis(ys[lo] - ys[hi], l[1], h[1]);
+                let (d2, c2) = min_image_axis(zs[lo] - zs[hi], l[2], h[2]);
+                let r2 = d0 * d0 + d1 * d1 + d2 * d2;
+                if r2 < rc2 && r2 > 0.0 {
+                    self.pairs.push([lo as u32, hi as u32]);
+                    self.shifts.push(c0 | c1 << 2 | c2 << 4);
+                }
+            }
+        }
+        self.colour_start[8] = self.pairs.len();
+    }
+
+    /// (d, r^2) of this step's pair `k`: d = (x_lo - x_hi) + s, s its minimum-image shift,
+    /// the very operations of [`LaWork::select`], so the bits it tested.
     #[inline(always)]
     pub fn separation(&self, k: usize) -> [f64; 4] {
         separation(&self.xs, self.pairs[k], self.shifts[k], &self.shift_values)
@@ -657,7 +714,7 @@ impl LoweAndersen {
     }
 
     /// The exchanges of the four colours of x-parity `px`, in the recorded order (after
-    /// [`LaWork::find_pairs`] and [`LoweAndersen::draw`]). Adds the momentum given to each
+    /// [`LaWork::select`] and [`LoweAndersen::draw`]). Adds the momentum given to each
     /// frozen body to `impulse`. Returns the number of exchanges.
     pub fn sweep(&self, w: &mut LaWork, px: usize, impulse: &mut [[f64; 3]]) -> u64 {
         let (from, to) = (
@@ -734,18 +791,28 @@ mod tests {
     use crate::rng::test_lcg as lcg;
 
     #[test]
-    fn shift_codes_tell_signed_zeros_and_lengths_apart() {
-        let values = [4.0, 5.0, 6.0].map(|l: f64| [0.0, -0.0, l, -l]);
-        let c = shift_code([-0.0, 5.0, -6.0], &values);
-        assert_eq!(c, 1 | 2 << 2 | 3 << 4);
-        let back = [0, 1, 2].map(|a| values[a][(c as usize >> (2 * a)) & 3]);
-        assert_eq!(
-            back.map(f64::to_bits),
-            [-0.0f64, 5.0, -6.0].map(f64::to_bits)
-        );
-        let neg = shift_code([0.0, -5.0, 6.0], &values);
-        assert_eq!(neg, c ^ NEGATE_SHIFT);
-        assert!(std::panic::catch_unwind(|| shift_code([2.0, 0.0, 0.0], &values)).is_err());
+    fn min_image_codes_index_the_shift_values() {
+        let values = [4.0f64].map(|l| [0.0, -0.0, l, -l])[0];
+        for d in [3.5f64, -3.5, 1.25, -0.0, 2.0, -2.0] {
+            let (m, code) = min_image_axis(d, 4.0, 2.0);
+            assert_eq!(m.to_bits(), (d + values[code as usize]).to_bits(), "{d}");
+            assert!(m.abs() <= 2.0);
+            assert_ne!(code, 1, "-0 is never a shift");
+        }
+        assert_eq!(min_image_axis(3.5, 4.0, 2.0), (-0.5, 3));
+        assert_eq!(min_image_axis(-3.5, 4.0, 2.0), (0.5, 2));
+    }
+
+    /// Random moves of at most `step` per axis from `x`, wrapped into the box.
+    fn moved(x: &[[f64; 3]], bx: &SimBox, step: f64, seed: u64) -> Vec<[f64; 3]> {
+        let mut rnd = lcg(seed);
+        x.iter()
+            .map(|p| {
+                let mut q = p.map(|c| c + step * (2.0 * rnd() - 1.0));
+                bx.wrap(&mut q, &mut [0; 3]);
+                q
+            })
+            .collect()
     }
 
     #[test]
@@ -768,13 +835,14 @@ mod tests {
         if !pair_simd::available() {
             return;
         }
-        let bx = SimBox::new([4.0, 4.0, 5.0]);
-        let g = LaGrid::new(&bx, 1.0).unwrap();
+        let bx = SimBox::new([6.0, 6.0, 7.0]);
+        let g = LaGrid::new(&bx, 1.3).unwrap();
         let mut rnd = lcg(99);
-        let n = 300;
+        let n = 700;
         let x: Vec<[f64; 3]> = (0..n)
-            .map(|_| [4.0 * rnd(), 4.0 * rnd(), 5.0 * rnd()])
+            .map(|_| [6.0 * rnd(), 6.0 * rnd(), 7.0 * rnd()])
             .collect();
+        let now = moved(&x, &bx, 0.08, 5);
         // Ids not in entry order, so pairs get swapped; every third particle frozen.
         let copies: Vec<LaCopy> = x
             .iter()
@@ -782,7 +850,6 @@ mod tests {
             .map(|(i, p)| LaCopy {
                 src: i as u32,
                 id: ((i * 7919) % n) as u32,
-                x_shift: 0.0,
                 col: g.cell(0, p[0]),
                 cell_y: g.cell(1, p[1]),
                 cell_z: g.cell(2, p[2]),
@@ -794,38 +861,41 @@ mod tests {
                 scalar_only,
                 ..Default::default()
             };
-            w.fill(0, 4, 4, 4, &copies, |s| {
+            w.fill(0, 4, g.n, &copies, |s| {
                 let im = if s % 3 == 0 { 0.0 } else { 1.0 };
                 (x[s as usize], 0, im, im, u16::MAX)
             });
-            w.find_pairs(&bx, 1.0);
+            w.build_list(&bx, 1.3);
+            w.load_x(|s| now[s as usize]);
+            w.select(&bx, 1.0);
             let force = crate::physics::pair::Conservative { inv_rc: 1.0 };
             assert!(w
                 .pair_forces(&force, &PairTables::new(&[25.0], &[false]))
                 .is_none());
             found.push((
+                w.list.clone(),
                 w.pairs.clone(),
                 w.shifts.clone(),
                 w.colour_start,
                 w.acc.clone(),
             ));
         }
-        assert!(found[0].0.len() > 100);
+        assert!(found[0].1.len() > 300);
         assert!(
             found[0] == found[1],
-            "vector and scalar pair search or forces differ"
+            "vector and scalar list build, select or forces differ"
         );
     }
 
     #[test]
     fn exchanges_conserve_momentum() {
-        let bx = SimBox::new([4.0, 4.0, 5.0]);
-        let g = LaGrid::new(&bx, 1.0).unwrap();
+        let bx = SimBox::new([6.0, 6.0, 7.0]);
+        let g = LaGrid::new(&bx, 1.3).unwrap();
         assert_eq!(g.n, [4, 4, 4]);
         let mut rnd = lcg(12345);
-        let n = 240;
+        let n = 700;
         let x: Vec<[f64; 3]> = (0..n)
-            .map(|_| [4.0 * rnd(), 4.0 * rnd(), 5.0 * rnd()])
+            .map(|_| [6.0 * rnd(), 6.0 * rnd(), 7.0 * rnd()])
             .collect();
         let v: Vec<[f64; 3]> = (0..n).map(|_| [rnd() - 0.5, rnd(), rnd()]).collect();
         // Copies: the owned ones in columns 0..4 plus images of column 0 as column 4.
@@ -835,7 +905,6 @@ mod tests {
             copies.push(LaCopy {
                 src: i as u32,
                 id: i as u32,
-                x_shift: 0.0,
                 col: cx,
                 cell_y: cy,
                 cell_z: cz,
@@ -844,7 +913,6 @@ mod tests {
                 copies.push(LaCopy {
                     src: (n + i) as u32,
                     id: i as u32,
-                    x_shift: 4.0,
                     col: 4,
                     cell_y: cy,
                     cell_z: cz,
@@ -852,10 +920,14 @@ mod tests {
             }
         }
         let mut w = LaWork::default();
-        w.fill(0, 5, 4, 4, &copies, |s| {
+        w.fill(0, 5, g.n, &copies, |s| {
             (x[s as usize % n], 0, 1.0, 1.0, u16::MAX)
         });
-        w.find_pairs(&bx, 1.0);
+        w.build_list(&bx, 1.3);
+        // Moved by less than half the skin since the build.
+        let x = moved(&x, &bx, 0.08, 6);
+        w.load_x(|s| x[s as usize % n]);
+        w.select(&bx, 1.0);
         // Every pair within rc is found exactly once, with the minimum image's bits.
         let mut within = std::collections::BTreeMap::new();
         for i in 0..n {
@@ -917,13 +989,12 @@ mod tests {
                 .map(|i| LaCopy {
                     src: i,
                     id: i,
-                    x_shift: 0.0,
                     col: 0,
                     cell_y: 0,
                     cell_z: 0,
                 })
                 .collect();
-            w.fill(0, 4, 4, 4, &copies, |s| {
+            w.fill(0, 4, [4, 4, 4], &copies, |s| {
                 let frozen = s == 1;
                 let im = if frozen { 0.0 } else { 1.0 };
                 let im_mu = if frozen { frozen_inv_m } else { 1.0 };
@@ -935,7 +1006,8 @@ mod tests {
                     if frozen { 0 } else { u16::MAX },
                 )
             });
-            w.find_pairs(&bx, 1.0);
+            w.build_list(&bx, 1.0);
+            w.select(&bx, 1.0);
             assert_eq!(w.pairs.len(), 1);
             let la = LoweAndersen::new(1.0, 1.0, 11);
             let mut v = [2.0, 0.3, 0.0];

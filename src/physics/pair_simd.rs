@@ -1,6 +1,6 @@
 //! AVX-512F kernels of the pair loops, eight list entries (or pairs, or candidates) per
 //! instruction: the force pass's stage A, velocity terms and fixed-point conversion, the
-//! neighbour-list build's distance tests, and the Lowe-Andersen pair search. Each is bit
+//! neighbour-list build's distance tests, and the Lowe-Andersen select and separations. Each is bit
 //! for bit the scalar code it stands in for (in `pair_loop` and `lowe_andersen`): the same
 //! subtractions, products and sums in the same order, then compares, so the output is the
 //! same whichever runs. The unit tests there and the `DPD_PAR_SCALAR` integration tests
@@ -10,7 +10,6 @@
 //! only: a masked load whose masked-off lanes reach past the data ran 4x slower here.
 
 use crate::domain::SimBox;
-use crate::physics::lowe_andersen::{shift_code, NEGATE_SHIFT};
 #[cfg(target_arch = "x86_64")]
 use std::arch::x86_64::*;
 
@@ -423,238 +422,265 @@ pub unsafe fn la_separations(
     n
 }
 
-/// The combinations (i, j) of a cell pair, i-major, as lane numbers within each cell:
-/// `cross_*[na][nb]` for two cells, `self_*[n]` for i < j inside one. Each row has 8
-/// spare entries, so a group of 8 may be loaded from any start below the count.
-struct Combos {
-    cross_i: [[[u8; 72]; 9]; 9],
-    cross_j: [[[u8; 72]; 9]; 9],
-    self_i: [[u8; 72]; 9],
-    self_j: [[u8; 72]; 9],
+/// [`crate::physics::lowe_andersen::min_image_axis`] for 8 lanes.
+#[cfg(target_arch = "x86_64")]
+struct MinImage {
+    l: [__m512d; 3],
+    neg_l: [__m512d; 3],
+    half: [__m512d; 3],
+    neg_half: [__m512d; 3],
 }
 
-const COMBOS: Combos = {
-    let mut t = Combos {
-        cross_i: [[[0; 72]; 9]; 9],
-        cross_j: [[[0; 72]; 9]; 9],
-        self_i: [[0; 72]; 9],
-        self_j: [[0; 72]; 9],
-    };
-    let mut na = 0;
-    while na <= 8 {
-        let mut nb = 0;
-        while nb <= 8 {
-            let mut q = 0;
-            while q < na * nb {
-                t.cross_i[na][nb][q] = (q / nb) as u8;
-                t.cross_j[na][nb][q] = (q % nb) as u8;
-                q += 1;
-            }
-            nb += 1;
+#[cfg(target_arch = "x86_64")]
+impl MinImage {
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    unsafe fn new(length: [f64; 3]) -> Self {
+        MinImage {
+            l: length.map(|l| _mm512_set1_pd(l)),
+            neg_l: length.map(|l| _mm512_set1_pd(-l)),
+            half: length.map(|l| _mm512_set1_pd(0.5 * l)),
+            neg_half: length.map(|l| _mm512_set1_pd(-(0.5 * l))),
         }
-        let (mut i, mut q) = (0, 0);
-        while i < na {
-            let mut j = i + 1;
-            while j < na {
-                t.self_i[na][q] = i as u8;
-                t.self_j[na][q] = j as u8;
-                q += 1;
-                j += 1;
-            }
-            i += 1;
-        }
-        na += 1;
     }
-    t
-};
 
-/// The Lowe-Andersen thermostat's entries, each array with [`SLACK`] of padding.
-pub struct LaEntries<'a> {
-    pub xs: [&'a [f64]; 3],
-    pub id: &'a [u32],
-    pub inv_m: &'a [f64],
-    /// Some entry is frozen (1/m = 0): only then can a pair be frozen-frozen.
-    pub any_frozen: bool,
+    /// d + s along axis `k`, and the lanes shifted by -L (code 3) and by +L (code 2).
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    unsafe fn apply(&self, k: usize, d: __m512d) -> (__m512d, u8, u8) {
+        let above = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(d, self.half[k]);
+        let below = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(d, self.neg_half[k]);
+        let s = _mm512_mask_mov_pd(
+            _mm512_mask_mov_pd(_mm512_setzero_pd(), above, self.neg_l[k]),
+            below,
+            self.l[k],
+        );
+        (_mm512_add_pd(d, s), above, below)
+    }
 }
 
-/// Scratch of [`block_pairs`]: one block's pairs within rc between the passes, as packed
-/// entry indices (i | j << 32) and cell-pair numbers.
-#[derive(Default)]
-pub struct BlockHits {
-    ij: Vec<u64>,
-    pair: Vec<u64>,
-}
-
-/// Both Lowe-Andersen passes over one block of 2x2x2 cells of at most 8 entries each, in
-/// the scalar code's order: for each cell pair (a, b) of `pairs`, the combinations (i in a,
-/// j in b; j > i when a == b) with 0 < r^2 < rc2, d = (x_i - x_j) + (s_a - s_b); each is
-/// appended in canonical orientation (lower id first) with the code of its shift +-(s_a -
-/// s_b) in `values` ([`crate::physics::lowe_andersen::shift_code`]) unless both are frozen
-/// (`inv_m` sums to 0).
-///
-/// Pass 1 tests the combinations (from a table, the cells in registers) and keeps the
-/// indices of those within rc; pass 2 runs on those alone (about one in six), by gathers.
+/// The Lowe-Andersen step's select ([`crate::physics::lowe_andersen::LaWork::select`]) on
+/// the longest prefix of `list` that is a multiple of 8: per pair [lo, hi], d = x_lo - x_hi
+/// per axis plus its minimum-image shift (`min_image_axis`: -L above L/2, +L below -L/2,
+/// +0 else), r^2; the pairs with 0 < r^2 < rc2 are appended to `pairs` with their shift
+/// codes. Returns the prefix length.
 ///
 /// # Safety
-/// The CPU must have AVX-512F; every cell at most 8 entries; `e`'s arrays padded; at most
-/// 16 cell pairs.
+/// The CPU must have AVX-512F; list entries index `xs` (padded) and are below 2^31.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,popcnt")]
-pub unsafe fn block_pairs(
-    e: &LaEntries,
-    cells: &[(usize, usize, [f64; 3]); 8],
-    pairs: &[(usize, usize)],
+pub unsafe fn la_select(
+    list: &[[u32; 2]],
+    xs: [&[f64]; 3],
+    length: [f64; 3],
     rc2: f64,
-    values: &[[f64; 4]; 3],
-    hits: &mut BlockHits,
-    out_pairs: &mut Vec<[u32; 2]>,
-    out_shifts: &mut Vec<u8>,
-) {
-    assert!(cells.iter().all(|c| c.1 - c.0 <= 8) && pairs.len() <= 16);
-    let top = cells.iter().map(|c| c.1).max().unwrap_or(0);
-    assert!(e.xs.iter().all(|a| a.len() >= top + SLACK));
-    assert!(e.id.len() >= top + SLACK && e.inv_m.len() >= top + SLACK);
-    // At most 16 cell pairs of at most 8 x 8 combinations (whole groups are stored).
-    let room = 16 * 64;
-    if hits.ij.len() < room + SLACK {
-        hits.ij.resize(room + SLACK, 0);
-        hits.pair.resize(room + SLACK, 0);
-    }
-    // Per cell pair p: s_a - s_b, and the codes of it and of its negation (-1.0 * r, as
-    // the scalar code writes it), 16 slots each.
-    let mut rel = [[0.0f64; 16]; 3];
-    let (mut code_pos, mut code_neg) = ([0i64; 16], [NEGATE_SHIFT as i64; 16]);
-    // Blocks away from the periodic faces (four in five) shift no cell: every s_a - s_b is
-    // then +0, coded 0 (its negation -0 codes as NEGATE_SHIFT), which the arrays already
-    // hold. The codes were a fifth of this kernel's time.
-    if !cells.iter().all(|c| c.2.iter().all(|s| s.to_bits() == 0)) {
-        for (p, &(a, b)) in pairs.iter().enumerate() {
-            for c in 0..3 {
-                rel[c][p] = cells[a].2[c] - cells[b].2[c];
-            }
-            let code = shift_code([rel[0][p], rel[1][p], rel[2][p]], values);
-            (code_pos[p], code_neg[p]) = (code as i64, (code ^ NEGATE_SHIFT) as i64);
+    pairs: &mut Vec<[u32; 2]>,
+    codes: &mut Vec<u8>,
+) -> usize {
+    let n = list.len() / 8 * 8;
+    // Whole groups are stored; only the kept count advances.
+    pairs.reserve(n + SLACK);
+    codes.reserve(n + SLACK);
+    let mut w = pairs.len();
+    assert_eq!(w, codes.len());
+    let zero = _mm512_setzero_pd();
+    let mi = MinImage::new(length);
+    let rc2v = _mm512_set1_pd(rc2);
+    let mut k = 0;
+    while k < n {
+        // Eight [lo, hi] pairs: lo in the low half of each 64-bit lane.
+        let pv = _mm512_loadu_si512(list.as_ptr().add(k) as *const __m512i);
+        let lo = _mm512_cvtepi64_epi32(pv);
+        let hi = _mm512_cvtepi64_epi32(_mm512_srli_epi64::<32>(pv));
+        let mut code = _mm512_setzero_si512();
+        let mut r2 = zero;
+        for a in 0..3 {
+            let d = _mm512_sub_pd(
+                _mm512_i32gather_pd::<8>(lo, xs[a].as_ptr()),
+                _mm512_i32gather_pd::<8>(hi, xs[a].as_ptr()),
+            );
+            let (d, above, below) = mi.apply(a, d);
+            code = _mm512_mask_or_epi64(code, above, code, _mm512_set1_epi64(3 << (2 * a)));
+            code = _mm512_mask_or_epi64(code, below, code, _mm512_set1_epi64(2 << (2 * a)));
+            // (dx^2 + dy^2) + dz^2, the scalar order.
+            r2 = if a == 0 {
+                _mm512_mul_pd(d, d)
+            } else {
+                _mm512_add_pd(r2, _mm512_mul_pd(d, d))
+            };
         }
-    }
-    let (rc2, zero) = (_mm512_set1_pd(rc2), _mm512_setzero_pd());
-    // Pass 1: the cut-off test.
-    let mut h = 0;
-    for (p, &(a, b)) in pairs.iter().enumerate() {
-        let (a0, a1, _) = cells[a];
-        let (b0, b1, _) = cells[b];
-        let (na, nb) = (a1 - a0, b1 - b0);
-        let r = [0usize, 1, 2].map(|c| _mm512_set1_pd(rel[c][p]));
-        let (ti, tj, count) = if a == b {
-            (
-                &COMBOS.self_i[na],
-                &COMBOS.self_j[na],
-                na * na.saturating_sub(1) / 2,
-            )
-        } else {
-            (&COMBOS.cross_i[na][nb], &COMBOS.cross_j[na][nb], na * nb)
-        };
-        let xa = [0usize, 1, 2].map(|c| _mm512_loadu_pd(e.xs[c].as_ptr().add(a0)));
-        let xb = [0usize, 1, 2].map(|c| _mm512_loadu_pd(e.xs[c].as_ptr().add(b0)));
-        let (base_a, base_b) = (_mm512_set1_epi64(a0 as i64), _mm512_set1_epi64(b0 as i64));
-        let pv = _mm512_set1_epi64(p as i64);
-        let mut q = 0;
-        while q < count {
-            let left = count - q;
-            let lanes: u8 = if left >= 8 { 0xff } else { (1u8 << left) - 1 };
-            let li = _mm512_cvtepu8_epi64(_mm_loadl_epi64(ti.as_ptr().add(q) as *const __m128i));
-            let lj = _mm512_cvtepu8_epi64(_mm_loadl_epi64(tj.as_ptr().add(q) as *const __m128i));
-            let d = [0usize, 1, 2].map(|c| {
-                let xi = _mm512_permutexvar_pd(li, xa[c]);
-                let xj = _mm512_permutexvar_pd(lj, xb[c]);
-                _mm512_add_pd(_mm512_sub_pd(xi, xj), r[c])
-            });
-            let r2 = _mm512_add_pd(
-                _mm512_add_pd(_mm512_mul_pd(d[0], d[0]), _mm512_mul_pd(d[1], d[1])),
-                _mm512_mul_pd(d[2], d[2]),
-            );
-            let hit = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(lanes, r2, rc2)
-                & _mm512_cmp_pd_mask::<_CMP_GT_OQ>(r2, zero);
-            let packed = _mm512_or_si512(
-                _mm512_add_epi64(li, base_a),
-                _mm512_slli_epi64::<32>(_mm512_add_epi64(lj, base_b)),
-            );
-            _mm512_storeu_si512(
-                hits.ij.as_mut_ptr().add(h) as *mut __m512i,
-                _mm512_maskz_compress_epi64(hit, packed),
-            );
-            _mm512_storeu_si512(hits.pair.as_mut_ptr().add(h) as *mut __m512i, pv);
-            h += hit.count_ones() as usize;
-            q += 8;
-        }
-    }
-    // Pass 2: orientation by id, frozen pairs out, the shift's code.
-    out_pairs.reserve(h + SLACK);
-    out_shifts.reserve(h + SLACK);
-    let mut w = out_pairs.len();
-    assert_eq!(w, out_shifts.len());
-    let load16 = |t: &[i64; 16]| {
-        (
-            _mm512_loadu_si512(t.as_ptr() as *const __m512i),
-            _mm512_loadu_si512(t.as_ptr().add(8) as *const __m512i),
-        )
-    };
-    let (pos, neg) = (load16(&code_pos), load16(&code_neg));
-    let low = _mm512_set1_epi64(0xffff_ffff);
-    let mut g = 0;
-    while g < h {
-        let left = h - g;
-        let lanes: u8 = if left >= 8 { 0xff } else { (1u8 << left) - 1 };
-        let packed = _mm512_loadu_si512(hits.ij.as_ptr().add(g) as *const __m512i);
-        let pv = _mm512_loadu_si512(hits.pair.as_ptr().add(g) as *const __m512i);
-        let (iv, jv) = (
-            _mm512_and_si512(packed, low),
-            _mm512_srli_epi64::<32>(packed),
-        );
-        let ids = |at: __m512i| {
-            _mm512_cvtepu32_epi64(_mm512_mask_i64gather_epi32::<4>(
-                _mm256_setzero_si256(),
-                lanes,
-                at,
-                e.id.as_ptr() as *const i32,
-            ))
-        };
-        let swap = _mm512_cmpgt_epu64_mask(ids(iv), ids(jv));
-        let keep = if e.any_frozen {
-            let inv_m =
-                |at: __m512i| _mm512_mask_i64gather_pd::<8>(zero, lanes, at, e.inv_m.as_ptr());
-            let (imi, imj) = (inv_m(iv), inv_m(jv));
-            let im = _mm512_add_pd(
-                _mm512_mask_blend_pd(swap, imi, imj),
-                _mm512_mask_blend_pd(swap, imj, imi),
-            );
-            lanes & _mm512_cmp_pd_mask::<_CMP_NEQ_UQ>(im, zero)
-        } else {
-            lanes
-        };
-        let (lo, hi) = (
-            _mm512_mask_blend_epi64(swap, iv, jv),
-            _mm512_mask_blend_epi64(swap, jv, iv),
-        );
-        // [lo, hi] as two u32, lo at the lower address.
-        let out = _mm512_or_si512(lo, _mm512_slli_epi64::<32>(hi));
+        let keep =
+            _mm512_cmp_pd_mask::<_CMP_LT_OQ>(r2, rc2v) & _mm512_cmp_pd_mask::<_CMP_GT_OQ>(r2, zero);
         _mm512_storeu_si512(
-            out_pairs.as_mut_ptr().add(w) as *mut __m512i,
-            _mm512_maskz_compress_epi64(keep, out),
+            pairs.as_mut_ptr().add(w) as *mut __m512i,
+            _mm512_maskz_compress_epi64(keep, pv),
         );
-        let code = _mm512_mask_blend_epi64(
-            swap,
-            _mm512_permutex2var_epi64(pos.0, pv, pos.1),
-            _mm512_permutex2var_epi64(neg.0, pv, neg.1),
-        );
-        // All 8 stored (the capacity has SLACK); only the kept count.
         _mm_storel_epi64(
-            out_shifts.as_mut_ptr().add(w) as *mut __m128i,
+            codes.as_mut_ptr().add(w) as *mut __m128i,
             _mm512_cvtepi64_epi8(_mm512_maskz_compress_epi64(keep, code)),
         );
         w += keep.count_ones() as usize;
-        g += 8;
+        k += 8;
     }
     // SAFETY: every slot below w was written above, within the reserved capacity.
-    out_pairs.set_len(w);
-    out_shifts.set_len(w);
+    pairs.set_len(w);
+    codes.set_len(w);
+    n
+}
+
+/// Pass 1 of the Lowe-Andersen list build for one block
+/// ([`crate::physics::lowe_andersen::LaWork::build_list`]): for each cell pair (a, b) of
+/// `pairs` in turn, i in a ascending, the j in b (j > i when a == b) whose minimum-image
+/// r^2 is below `reach2`, in ascending order, appended as (i, j) to `cand_i`, `cand_j` from
+/// slot 0; `cand_end[p]` is the end of cell pair p. The scalar loop's operations, eight j
+/// at a time.
+///
+/// Without `wraps` (no cell of the block on a periodic face) every shift is +0, which
+/// changes no r^2 bit, so the shifts are skipped.
+///
+/// # Safety
+/// The CPU must have AVX-512F; `xs` padded by [`SLACK`]; `cand_i` and `cand_j` hold every
+/// combination plus 16.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,popcnt")]
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn la_block_candidates(
+    xs: [&[f64]; 3],
+    cells: &[(usize, usize); 8],
+    pairs: &[(usize, usize); 14],
+    length: [f64; 3],
+    reach2: f64,
+    wraps: bool,
+    cand_i: &mut [u32],
+    cand_j: &mut [u32],
+    cand_end: &mut [usize; 14],
+) {
+    if wraps {
+        block_candidates::<true>(xs, cells, pairs, length, reach2, cand_i, cand_j, cand_end)
+    } else {
+        block_candidates::<false>(xs, cells, pairs, length, reach2, cand_i, cand_j, cand_end)
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,popcnt")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn block_candidates<const WRAP: bool>(
+    xs: [&[f64]; 3],
+    cells: &[(usize, usize); 8],
+    pairs: &[(usize, usize); 14],
+    length: [f64; 3],
+    reach2: f64,
+    cand_i: &mut [u32],
+    cand_j: &mut [u32],
+    cand_end: &mut [usize; 14],
+) {
+    let room: usize = pairs
+        .iter()
+        .map(|&(a, b)| (cells[a].1 - cells[a].0) * (cells[b].1 - cells[b].0))
+        .sum();
+    let top = cells.iter().map(|c| c.1).max().unwrap_or(0);
+    assert!(cand_i.len() >= room + 16 && cand_j.len() >= room + 16);
+    assert!(xs.iter().all(|a| a.len() >= top + SLACK));
+    let zero = _mm512_setzero_pd();
+    let mi = MinImage::new(length);
+    let reach = _mm512_set1_pd(reach2);
+    let iota = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 0, 0, 0, 0, 0, 0, 0, 0);
+    let mut m = 0;
+    for (p, &(a, b)) in pairs.iter().enumerate() {
+        let (a0, a1) = cells[a];
+        let (b0, b1) = cells[b];
+        for i in a0..a1 {
+            let xi = [0, 1, 2].map(|k| _mm512_set1_pd(xs[k][i]));
+            let iv = _mm256_set1_epi32(i as i32);
+            let mut j = if a == b { i + 1 } else { b0 };
+            while j < b1 {
+                let left = b1 - j;
+                let valid: u8 = if left >= 8 { 0xff } else { (1u8 << left) - 1 };
+                let mut r2 = zero;
+                for k in 0..3 {
+                    let mut d = _mm512_sub_pd(xi[k], _mm512_loadu_pd(xs[k].as_ptr().add(j)));
+                    if WRAP {
+                        d = mi.apply(k, d).0;
+                    }
+                    r2 = if k == 0 {
+                        _mm512_mul_pd(d, d)
+                    } else {
+                        _mm512_add_pd(r2, _mm512_mul_pd(d, d))
+                    };
+                }
+                let keep = valid & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(r2, reach);
+                let jv = _mm512_add_epi32(_mm512_set1_epi32(j as i32), iota);
+                _mm512_storeu_si512(
+                    cand_j.as_mut_ptr().add(m) as *mut __m512i,
+                    _mm512_maskz_compress_epi32(keep as u16, jv),
+                );
+                _mm256_storeu_si256(cand_i.as_mut_ptr().add(m) as *mut __m256i, iv);
+                m += keep.count_ones() as usize;
+                j += 8;
+            }
+        }
+        cand_end[p] = m;
+    }
+}
+
+/// Pass 2 of the Lowe-Andersen list build on the longest prefix of the candidates that is a
+/// multiple of 8: each (i, j) as [lo, hi] with the lower id first, appended to `list` unless
+/// both are frozen (1/m sums to 0; tested only when `any_frozen`). Returns the prefix length.
+///
+/// # Safety
+/// The CPU must have AVX-512F; candidates index `id` and `inv_m`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,popcnt")]
+pub unsafe fn la_orient(
+    cand_i: &[u32],
+    cand_j: &[u32],
+    id: &[u32],
+    inv_m: &[f64],
+    any_frozen: bool,
+    list: &mut Vec<[u32; 2]>,
+) -> usize {
+    let n = cand_i.len().min(cand_j.len()) / 8 * 8;
+    let top = cand_i[..n]
+        .iter()
+        .chain(&cand_j[..n])
+        .max()
+        .map_or(0, |&m| m as usize);
+    assert!(n == 0 || (id.len() > top && inv_m.len() > top));
+    list.reserve(n + SLACK);
+    let mut w = list.len();
+    let zero = _mm512_setzero_pd();
+    let mut k = 0;
+    while k < n {
+        let iv = _mm256_loadu_si256(cand_i.as_ptr().add(k) as *const __m256i);
+        let jv = _mm256_loadu_si256(cand_j.as_ptr().add(k) as *const __m256i);
+        let ids = |at: __m256i| {
+            _mm512_cvtepu32_epi64(_mm256_i32gather_epi32::<4>(id.as_ptr() as *const i32, at))
+        };
+        let swap = _mm512_cmpgt_epu64_mask(ids(iv), ids(jv));
+        let (i64v, j64v) = (_mm512_cvtepu32_epi64(iv), _mm512_cvtepu32_epi64(jv));
+        let (lo, hi) = (
+            _mm512_mask_blend_epi64(swap, i64v, j64v),
+            _mm512_mask_blend_epi64(swap, j64v, i64v),
+        );
+        let keep = if any_frozen {
+            let im = _mm512_add_pd(
+                _mm512_i32gather_pd::<8>(iv, inv_m.as_ptr()),
+                _mm512_i32gather_pd::<8>(jv, inv_m.as_ptr()),
+            );
+            _mm512_cmp_pd_mask::<_CMP_NEQ_UQ>(im, zero)
+        } else {
+            0xff
+        };
+        // [lo, hi] as two u32, lo at the lower address.
+        _mm512_storeu_si512(
+            list.as_mut_ptr().add(w) as *mut __m512i,
+            _mm512_maskz_compress_epi64(keep, _mm512_or_si512(lo, _mm512_slli_epi64::<32>(hi))),
+        );
+        w += keep.count_ones() as usize;
+        k += 8;
+    }
+    // SAFETY: every slot below w was written above, within the reserved capacity.
+    list.set_len(w);
+    n
 }
