@@ -345,11 +345,9 @@ impl Engine {
         let p = &self.p;
         let (n, total) = (p.n_local, p.n_total());
         la.work.load_x(|s| p.x[s as usize]);
-        la.work.select(&self.bx, self.rc);
-        self.timers.lap(Section::Neighbour);
-        let tables = &self.tables;
+        let (bx, rc, tables) = (&self.bx, self.rc, &self.tables);
         let overflow = match &self.pair {
-            PairKind::Conservative(f) => la.work.pair_forces(f, tables),
+            PairKind::Conservative(f) => la.work.select_forces(bx, rc, f, tables),
             _ => unreachable!("Lowe-Andersen runs with the conservative force only"),
         };
         la.ghost_acc.clear();

@@ -36,7 +36,7 @@ use super::pair_loop::{fixed_forces_prefix, fixed_pair_force, Overflow, PairTabl
 use super::pair_simd::{self, SLACK};
 use crate::domain::SimBox;
 use crate::particles::counting_order;
-use crate::rng::{u32_to_unit_closed_open, u32_to_unit_open_closed, PairRng, Purpose};
+use crate::rng::{box_muller_batch, PairRng, Purpose};
 
 /// The global Lowe-Andersen cell grid.
 #[derive(Clone, Debug)]
@@ -201,8 +201,11 @@ pub struct LaWork {
     pub colour_start: [usize; 9],
     /// Per axis, the shift values a code stands for: +0, -0, +L, -L.
     shift_values: [[f64; 4]; 3],
-    /// The accepted pairs of this step, in sweep order: (pair, its Gaussian number).
+    /// The accepted pairs of this step, in sweep order: (pair, its Gaussian number), and
+    /// the Philox words 0 and 1 of each, and their Gaussians in a row.
     accepted: Vec<(u32, f64)>,
+    accepted_words: Vec<[u32; 2]>,
+    gauss: Vec<f64>,
     // One chunk of the draw: ids and Philox words.
     id_lo: Vec<u32>,
     id_hi: Vec<u32>,
@@ -250,6 +253,137 @@ fn separation(
     let (lo, hi, c) = (lo as usize, hi as usize, code as usize);
     let d = [0usize, 1, 2].map(|a| (xs[a][lo] - xs[a][hi]) + values[a][(c >> (2 * a)) & 3]);
     [d[0], d[1], d[2], d[0] * d[0] + d[1] * d[1] + d[2] * d[2]]
+}
+
+/// The pairs of `chunk` within rc (0 < r^2 < rc2), appended to `pairs` and `shifts`; their
+/// d and r^2 go to `f.d`, `f.r2` from slot 0 (the chunk is at most the batch).
+#[allow(clippy::too_many_arguments)]
+fn select_chunk(
+    chunk: &[[u32; 2]],
+    xs: &[Vec<f64>; 3],
+    l: [f64; 3],
+    rc2: f64,
+    simd: bool,
+    pairs: &mut Vec<[u32; 2]>,
+    shifts: &mut Vec<u8>,
+    f: &mut ForceBatch,
+) {
+    let from = pairs.len();
+    let [dx, dy, dz] = &mut f.d;
+    let done = if simd {
+        // SAFETY: AVX-512F was detected; list entries index `xs`, which is padded, and are
+        // below 2^31; the batch arrays hold a chunk plus SLACK.
+        #[cfg(target_arch = "x86_64")]
+        unsafe {
+            let xs = [&xs[0][..], &xs[1][..], &xs[2][..]];
+            pair_simd::la_select(
+                chunk,
+                xs,
+                l,
+                rc2,
+                pairs,
+                shifts,
+                [&mut dx[..], &mut dy[..], &mut dz[..]],
+                &mut f.r2[..],
+            )
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        0
+    } else {
+        0
+    };
+    let h = l.map(|v| 0.5 * v);
+    let [x, y, z] = xs;
+    for &[lo, hi] in &chunk[done..] {
+        let (i, j) = (lo as usize, hi as usize);
+        let (d0, c0) = min_image_axis(x[i] - x[j], l[0], h[0]);
+        let (d1, c1) = min_image_axis(y[i] - y[j], l[1], h[1]);
+        let (d2, c2) = min_image_axis(z[i] - z[j], l[2], h[2]);
+        let r2 = d0 * d0 + d1 * d1 + d2 * d2;
+        if r2 < rc2 && r2 > 0.0 {
+            let o = pairs.len() - from;
+            (dx[o], dy[o], dz[o], f.r2[o]) = (d0, d1, d2, r2);
+            pairs.push([lo, hi]);
+            shifts.push(c0 | c1 << 2 | c2 << 4);
+        }
+    }
+}
+
+/// Fixed-point pair forces of `pairs` (at most a batch), whose d and r^2 are in `f.d` and
+/// `f.r2`, added to `acc`; the first overflow is kept.
+#[allow(clippy::too_many_arguments)]
+fn chunk_forces<F: PairForce>(
+    force: &F,
+    tables: &PairTables,
+    pairs: &[[u32; 2]],
+    simd: bool,
+    id: &[u32],
+    species: &[u16],
+    f: &mut ForceBatch,
+    acc: &mut [[i64; 3]],
+    overflow: &mut Option<Overflow>,
+) {
+    let n = pairs.len();
+    if n == 0 {
+        return;
+    }
+    let [dx, dy, dz] = &f.d;
+    let (dx, dy, dz, r2) = (&dx[..n], &dy[..n], &dz[..n], &f.r2[..n]);
+    let (a, id_lo, id_hi) = (&mut f.a[..n], &mut f.lo[..n], &mut f.hi[..n]);
+    match tables.uniform() {
+        Some(a0) => a.fill(a0),
+        None => {
+            for (a, &[lo, hi]) in a.iter_mut().zip(pairs) {
+                *a = tables.a(species[lo as usize], species[hi as usize]);
+            }
+        }
+    }
+    if F::NEEDS_VELOCITY {
+        // Only a thermostat's noise is keyed on the ids.
+        for (k, &[lo, hi]) in pairs.iter().enumerate() {
+            (id_lo[k], id_hi[k]) = (id[lo as usize], id[hi as usize]);
+        }
+    }
+    let batch = PairBatch {
+        r2,
+        dr_dv: &f.dd[..n],
+        a_ij: a,
+        id_lo,
+        id_hi,
+    };
+    force.f_over_r_batch(&batch, &mut f.noise[..n], &mut f.out[..n]);
+    let [qx, qy, qz] = &mut f.q;
+    let exact = if simd {
+        fixed_forces_prefix(
+            &f.out[..n],
+            [dx, dy, dz],
+            [&mut qx[..n], &mut qy[..n], &mut qz[..n]],
+        )
+    } else {
+        0
+    };
+    for (k, &[lo, hi]) in pairs.iter().enumerate() {
+        let (lo, hi) = (lo as usize, hi as usize);
+        let q = if k < exact {
+            [qx[k], qy[k], qz[k]]
+        } else {
+            match fixed_pair_force(f.out[k], [dx[k], dy[k], dz[k]]) {
+                Ok(q) => q,
+                Err(value) => {
+                    overflow.get_or_insert(Overflow {
+                        id_a: id[lo],
+                        id_b: id[hi],
+                        value,
+                    });
+                    continue;
+                }
+            }
+        };
+        for c in 0..3 {
+            acc[lo][c] += q[c];
+            acc[hi][c] -= q[c];
+        }
+    }
 }
 
 /// One copy offered to [`LaWork::fill`].
@@ -484,168 +618,78 @@ impl LaWork {
         }
     }
 
-    /// Every step, after [`LaWork::load_x`]: the recorded pairs within rc now (r > 0), in
-    /// the recorded order, into `pairs`, `shifts` and `colour_start`.
-    pub fn select(&mut self, bx: &SimBox, rc: f64) {
-        let rc2 = rc * rc;
-        let (l, h) = (bx.length, bx.length.map(|v| 0.5 * v));
-        self.shift_values = l.map(|v| [0.0, -0.0, v, -v]);
-        self.pairs.clear();
-        self.shifts.clear();
-        let simd = !self.scalar_only && pair_simd::available() && self.entries() < (1 << 31);
-        for colour in 0..8 {
-            self.colour_start[colour] = self.pairs.len();
-            let list =
-                &self.list[self.list_colour_start[colour]..self.list_colour_start[colour + 1]];
-            let done = if simd {
-                // SAFETY: AVX-512F was detected; list entries index `xs`, which is padded,
-                // and are below 2^31.
-                #[cfg(target_arch = "x86_64")]
-                unsafe {
-                    let xs = [&self.xs[0][..], &self.xs[1][..], &self.xs[2][..]];
-                    pair_simd::la_select(list, xs, l, rc2, &mut self.pairs, &mut self.shifts)
-                }
-                #[cfg(not(target_arch = "x86_64"))]
-                0
-            } else {
-                0
-            };
-            let [xs, ys, zs] = &self.xs;
-            for &[lo, hi] in &list[done..] {
-                let (lo, hi) = (lo as usize, hi as usize);
-                let (d0, c0) = min_image_axis(xs[lo] - xs[hi], l[0], h[0]);
-                let (d1, c1) = min_image_axis(ys[lo] - ys[hi], l[1], h[1]);
-                let (d2, c2) = min_image_axis(zs[lo] - zs[hi], l[2], h[2]);
-                let r2 = d0 * d0 + d1 * d1 + d2 * d2;
-                if r2 < rc2 && r2 > 0.0 {
-                    self.pairs.push([lo as u32, hi as u32]);
-                    self.shifts.push(c0 | c1 << 2 | c2 << 4);
-                }
-            }
-        }
-        self.colour_start[8] = self.pairs.len();
-    }
-
-    /// (d, r^2) of this step's pair `k`: d = (x_lo - x_hi) + s, s its minimum-image shift,
-    /// the very operations of [`LaWork::select`], so the bits it tested.
-    #[inline(always)]
-    pub fn separation(&self, k: usize) -> [f64; 4] {
-        separation(&self.xs, self.pairs[k], self.shifts[k], &self.shift_values)
-    }
-
-    /// Pair forces of the recorded pairs in fixed point, into `acc` (one row per entry).
-    /// Every pair within rc has one home block, swept on one rank, so each is computed
-    /// once; ghost rows go back to their owners (reverse communication).
-    pub fn pair_forces<F: PairForce>(
+    /// Every step, after [`LaWork::load_x`]: the listed pairs within rc now (r > 0), in the
+    /// listed order, into `pairs`, `shifts` and `colour_start`, and their pair forces in
+    /// fixed point into `acc` (one row per entry). Every pair within rc has one home block,
+    /// swept on one rank, so each is computed once; ghost rows go back to their owners
+    /// (reverse communication). A chunk of the list at a time, so the selected separations
+    /// go to the force evaluator while they are in L1.
+    pub fn select_forces<F: PairForce>(
         &mut self,
+        bx: &SimBox,
+        rc: f64,
         force: &F,
         tables: &PairTables,
     ) -> Option<Overflow> {
+        const CHUNK: usize = 256;
+        let rc2 = rc * rc;
+        let l = bx.length;
+        self.shift_values = l.map(|v| [0.0, -0.0, v, -v]);
+        self.pairs.clear();
+        self.shifts.clear();
         self.acc.clear();
         self.acc.resize(self.entries(), [0; 3]);
-        let mut overflow = None;
-        // In batches, so the evaluator can run on the vector unit; the separations and the
-        // fixed-point conversion run there too when the CPU has AVX-512F (same bits).
-        const BATCH: usize = 256;
         let simd = !self.scalar_only && pair_simd::available() && self.entries() < (1 << 31);
         let f = &mut self.force_batch;
         for v in [&mut f.r2, &mut f.dd, &mut f.a, &mut f.out, &mut f.noise] {
-            v.resize(BATCH, 0.0);
+            v.resize(CHUNK + SLACK, 0.0);
         }
         for v in f.d.iter_mut() {
-            v.resize(BATCH, 0.0);
+            v.resize(CHUNK + SLACK, 0.0);
         }
         for v in f.q.iter_mut() {
-            v.resize(BATCH, 0);
+            v.resize(CHUNK, 0);
         }
-        f.lo.resize(BATCH, 0);
-        f.hi.resize(BATCH, 0);
-        let (id, species, acc) = (&self.id[..], &self.species[..], &mut self.acc[..]);
-        for (pairs, codes) in self.pairs.chunks(BATCH).zip(self.shifts.chunks(BATCH)) {
-            let n = pairs.len();
-            let [dx, dy, dz] = &mut f.d;
-            let (dx, dy, dz, r2) = (&mut dx[..n], &mut dy[..n], &mut dz[..n], &mut f.r2[..n]);
-            let done = if simd {
-                // SAFETY: AVX-512F was detected; pair entries index `xs`, which is padded
-                // beyond every entry, and are below 2^31.
-                #[cfg(target_arch = "x86_64")]
-                unsafe {
-                    let xs = [&self.xs[0][..], &self.xs[1][..], &self.xs[2][..]];
-                    pair_simd::la_separations(
-                        pairs,
-                        codes,
-                        xs,
-                        &self.shift_values,
-                        [&mut dx[..], &mut dy[..], &mut dz[..]],
-                        &mut r2[..],
-                    )
-                }
-                #[cfg(not(target_arch = "x86_64"))]
-                0
-            } else {
-                0
-            };
-            for k in done..n {
-                let s = separation(&self.xs, pairs[k], codes[k], &self.shift_values);
-                (dx[k], dy[k], dz[k], r2[k]) = (s[0], s[1], s[2], s[3]);
-            }
-            let (a, id_lo, id_hi) = (&mut f.a[..n], &mut f.lo[..n], &mut f.hi[..n]);
-            match tables.uniform() {
-                Some(a0) => a.fill(a0),
-                None => {
-                    for (a, &[lo, hi]) in a.iter_mut().zip(pairs) {
-                        *a = tables.a(species[lo as usize], species[hi as usize]);
-                    }
-                }
-            }
-            if F::NEEDS_VELOCITY {
-                // Only a thermostat's noise is keyed on the ids.
-                for (k, &[lo, hi]) in pairs.iter().enumerate() {
-                    (id_lo[k], id_hi[k]) = (id[lo as usize], id[hi as usize]);
-                }
-            }
-            let batch = PairBatch {
-                r2,
-                dr_dv: &f.dd[..n],
-                a_ij: a,
-                id_lo,
-                id_hi,
-            };
-            force.f_over_r_batch(&batch, &mut f.noise[..n], &mut f.out[..n]);
-            let [qx, qy, qz] = &mut f.q;
-            let exact = if simd {
-                fixed_forces_prefix(
-                    &f.out[..n],
-                    [&dx[..], &dy[..], &dz[..]],
-                    [&mut qx[..n], &mut qy[..n], &mut qz[..n]],
-                )
-            } else {
-                0
-            };
-            for (k, &[lo, hi]) in pairs.iter().enumerate() {
-                let (lo, hi) = (lo as usize, hi as usize);
-                let q = if k < exact {
-                    [qx[k], qy[k], qz[k]]
-                } else {
-                    match fixed_pair_force(f.out[k], [dx[k], dy[k], dz[k]]) {
-                        Ok(q) => q,
-                        Err(value) => {
-                            overflow.get_or_insert(Overflow {
-                                id_a: id[lo],
-                                id_b: id[hi],
-                                value,
-                            });
-                            continue;
-                        }
-                    }
-                };
-                for c in 0..3 {
-                    acc[lo][c] += q[c];
-                    acc[hi][c] -= q[c];
-                }
+        f.lo.resize(CHUNK, 0);
+        f.hi.resize(CHUNK, 0);
+        let mut overflow = None;
+        for colour in 0..8 {
+            self.colour_start[colour] = self.pairs.len();
+            let range = self.list_colour_start[colour]..self.list_colour_start[colour + 1];
+            for chunk in self.list[range].chunks(CHUNK) {
+                let from = self.pairs.len();
+                select_chunk(
+                    chunk,
+                    &self.xs,
+                    l,
+                    rc2,
+                    simd,
+                    &mut self.pairs,
+                    &mut self.shifts,
+                    &mut self.force_batch,
+                );
+                chunk_forces(
+                    force,
+                    tables,
+                    &self.pairs[from..],
+                    simd,
+                    &self.id,
+                    &self.species,
+                    &mut self.force_batch,
+                    &mut self.acc,
+                    &mut overflow,
+                );
             }
         }
+        self.colour_start[8] = self.pairs.len();
         overflow
+    }
+
+    /// (d, r^2) of this step's pair `k`: d = (x_lo - x_hi) + s, s its minimum-image shift,
+    /// the very operations of [`LaWork::select_forces`], so the bits it tested.
+    #[inline(always)]
+    pub fn separation(&self, k: usize) -> [f64; 4] {
+        separation(&self.xs, self.pairs[k], self.shifts[k], &self.shift_values)
     }
 
     /// True when phase `px` (x-parity of the block corners) changes entries of local column
@@ -691,6 +735,7 @@ impl LoweAndersen {
         }
         w.bits.resize(CHUNK, [0; 4]);
         w.accepted.clear();
+        w.accepted_words.clear();
         for (c, pairs) in w.pairs.chunks(CHUNK).enumerate() {
             let n = pairs.len();
             let (id_lo, id_hi, id) = (&mut w.id_lo[..n], &mut w.id_hi[..n], &w.id);
@@ -703,13 +748,17 @@ impl LoweAndersen {
                 .bits_batch(step, Purpose::LoweAccept, id_lo, id_hi, bits);
             for (k, b) in bits.iter().enumerate() {
                 if (b[2] as u64) < self.threshold {
-                    // Box-Muller from words 0 and 1 (word 2 was the acceptance draw), here
-                    // rather than in the sweep, whose exchanges wait on each other.
-                    let g = (-2.0 * u32_to_unit_open_closed(b[0]).ln()).sqrt()
-                        * (std::f64::consts::TAU * u32_to_unit_closed_open(b[1])).cos();
-                    w.accepted.push(((c * CHUNK + k) as u32, g));
+                    w.accepted.push(((c * CHUNK + k) as u32, 0.0));
+                    w.accepted_words.push([b[0], b[1]]);
                 }
             }
+        }
+        // Box-Muller from words 0 and 1 (word 2 was the acceptance draw), here rather than
+        // in the sweep, whose exchanges wait on each other.
+        w.gauss.resize(w.accepted.len(), 0.0);
+        box_muller_batch(&w.accepted_words, &mut w.gauss);
+        for (a, &g) in w.accepted.iter_mut().zip(&w.gauss) {
+            a.1 = g;
         }
     }
 
@@ -867,11 +916,9 @@ mod tests {
             });
             w.build_list(&bx, 1.3);
             w.load_x(|s| now[s as usize]);
-            w.select(&bx, 1.0);
             let force = crate::physics::pair::Conservative { inv_rc: 1.0 };
-            assert!(w
-                .pair_forces(&force, &PairTables::new(&[25.0], &[false]))
-                .is_none());
+            let tables = PairTables::new(&[25.0], &[false]);
+            assert!(w.select_forces(&bx, 1.0, &force, &tables).is_none());
             found.push((
                 w.list.clone(),
                 w.pairs.clone(),
@@ -927,7 +974,9 @@ mod tests {
         // Moved by less than half the skin since the build.
         let x = moved(&x, &bx, 0.08, 6);
         w.load_x(|s| x[s as usize % n]);
-        w.select(&bx, 1.0);
+        let force = crate::physics::pair::Conservative { inv_rc: 1.0 };
+        let tables = PairTables::new(&[25.0], &[false]);
+        assert!(w.select_forces(&bx, 1.0, &force, &tables).is_none());
         // Every pair within rc is found exactly once, with the minimum image's bits.
         let mut within = std::collections::BTreeMap::new();
         for i in 0..n {
@@ -949,10 +998,6 @@ mod tests {
             }
         }
         // Fixed-point forces: zero in total (Newton's third law holds exactly).
-        let f = crate::physics::pair::Conservative { inv_rc: 1.0 };
-        assert!(w
-            .pair_forces(&f, &PairTables::new(&[25.0], &[false]))
-            .is_none());
         let sum = w.acc.iter().fold(0i64, |s, q| s + q[0] + q[1] + q[2]);
         assert_eq!(sum, 0);
 
@@ -1007,7 +1052,9 @@ mod tests {
                 )
             });
             w.build_list(&bx, 1.0);
-            w.select(&bx, 1.0);
+            let force = crate::physics::pair::Conservative { inv_rc: 1.0 };
+            let tables = PairTables::new(&[25.0], &[false]);
+            assert!(w.select_forces(&bx, 1.0, &force, &tables).is_none());
             assert_eq!(w.pairs.len(), 1);
             let la = LoweAndersen::new(1.0, 1.0, 11);
             let mut v = [2.0, 0.3, 0.0];

@@ -370,58 +370,6 @@ pub unsafe fn fixed_forces(
     k
 }
 
-/// Separations of recorded Lowe-Andersen pairs, eight at a time: per axis
-/// d = (x_lo - x_hi) + s with s = `values[a][(code >> 2a) & 3]`, and r^2 = (dx^2 + dy^2) +
-/// dz^2, the operations of the scalar `separation` in its order. Whole groups of 8 only;
-/// returns how many.
-///
-/// # Safety
-/// The CPU must have AVX-512F; every index in `pairs` must be below each `xs[a].len()`,
-/// and those below 2^31.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-pub unsafe fn la_separations(
-    pairs: &[[u32; 2]],
-    codes: &[u8],
-    xs: [&[f64]; 3],
-    values: &[[f64; 4]; 3],
-    d: [&mut [f64]; 3],
-    r2: &mut [f64],
-) -> usize {
-    let n = pairs.len().min(codes.len()).min(r2.len());
-    let n = n.min(d[0].len()).min(d[1].len()).min(d[2].len()) / 8 * 8;
-    let table = values.map(|v| _mm512_setr_pd(v[0], v[1], v[2], v[3], 0.0, 0.0, 0.0, 0.0));
-    let three = _mm512_set1_epi64(3);
-    let [dx, dy, dz] = d;
-    let mut k = 0;
-    while k < n {
-        // Eight [lo, hi] pairs: lo in the low half of each 64-bit lane.
-        let pv = _mm512_loadu_si512(pairs.as_ptr().add(k) as *const __m512i);
-        let lo = _mm512_cvtepi64_epi32(pv);
-        let hi = _mm512_cvtepi64_epi32(_mm512_srli_epi64::<32>(pv));
-        let code = _mm512_cvtepu8_epi64(_mm_loadl_epi64(codes.as_ptr().add(k) as *const __m128i));
-        let dv = [0usize, 1, 2].map(|a| {
-            let xl = _mm512_i32gather_pd::<8>(lo, xs[a].as_ptr());
-            let xh = _mm512_i32gather_pd::<8>(hi, xs[a].as_ptr());
-            let at = _mm512_and_si512(
-                _mm512_srlv_epi64(code, _mm512_set1_epi64(2 * a as i64)),
-                three,
-            );
-            _mm512_add_pd(_mm512_sub_pd(xl, xh), _mm512_permutexvar_pd(at, table[a]))
-        });
-        _mm512_storeu_pd(dx.as_mut_ptr().add(k), dv[0]);
-        _mm512_storeu_pd(dy.as_mut_ptr().add(k), dv[1]);
-        _mm512_storeu_pd(dz.as_mut_ptr().add(k), dv[2]);
-        let r = _mm512_add_pd(
-            _mm512_add_pd(_mm512_mul_pd(dv[0], dv[0]), _mm512_mul_pd(dv[1], dv[1])),
-            _mm512_mul_pd(dv[2], dv[2]),
-        );
-        _mm512_storeu_pd(r2.as_mut_ptr().add(k), r);
-        k += 8;
-    }
-    n
-}
-
 /// [`crate::physics::lowe_andersen::min_image_axis`] for 8 lanes.
 #[cfg(target_arch = "x86_64")]
 struct MinImage {
@@ -459,16 +407,19 @@ impl MinImage {
     }
 }
 
-/// The Lowe-Andersen step's select ([`crate::physics::lowe_andersen::LaWork::select`]) on
-/// the longest prefix of `list` that is a multiple of 8: per pair [lo, hi], d = x_lo - x_hi
-/// per axis plus its minimum-image shift (`min_image_axis`: -L above L/2, +L below -L/2,
-/// +0 else), r^2; the pairs with 0 < r^2 < rc2 are appended to `pairs` with their shift
-/// codes. Returns the prefix length.
+/// The Lowe-Andersen step's select ([`crate::physics::lowe_andersen::LaWork::select_forces`])
+/// on the longest prefix of `list` that is a multiple of 8: per pair [lo, hi], d = x_lo -
+/// x_hi per axis plus its minimum-image shift (`min_image_axis`: -L above L/2, +L below
+/// -L/2, +0 else), r^2; the pairs with 0 < r^2 < rc2 are appended to `pairs` with their
+/// shift codes, and their d and r^2 written to `d` and `r2` from slot 0. Returns the prefix
+/// length.
 ///
 /// # Safety
-/// The CPU must have AVX-512F; list entries index `xs` (padded) and are below 2^31.
+/// The CPU must have AVX-512F; list entries index `xs` (padded) and are below 2^31; `d`
+/// and `r2` hold the prefix plus [`SLACK`].
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,popcnt")]
+#[allow(clippy::too_many_arguments)]
 pub unsafe fn la_select(
     list: &[[u32; 2]],
     xs: [&[f64]; 3],
@@ -476,16 +427,20 @@ pub unsafe fn la_select(
     rc2: f64,
     pairs: &mut Vec<[u32; 2]>,
     codes: &mut Vec<u8>,
+    d: [&mut [f64]; 3],
+    r2: &mut [f64],
 ) -> usize {
     let n = list.len() / 8 * 8;
+    assert!(d.iter().all(|a| a.len() >= n + SLACK) && r2.len() >= n + SLACK);
     // Whole groups are stored; only the kept count advances.
     pairs.reserve(n + SLACK);
     codes.reserve(n + SLACK);
-    let mut w = pairs.len();
+    let (mut w, start) = (pairs.len(), pairs.len());
     assert_eq!(w, codes.len());
     let zero = _mm512_setzero_pd();
     let mi = MinImage::new(length);
     let rc2v = _mm512_set1_pd(rc2);
+    let [dx, dy, dz] = d;
     let mut k = 0;
     while k < n {
         // Eight [lo, hi] pairs: lo in the low half of each 64-bit lane.
@@ -493,24 +448,23 @@ pub unsafe fn la_select(
         let lo = _mm512_cvtepi64_epi32(pv);
         let hi = _mm512_cvtepi64_epi32(_mm512_srli_epi64::<32>(pv));
         let mut code = _mm512_setzero_si512();
-        let mut r2 = zero;
-        for a in 0..3 {
-            let d = _mm512_sub_pd(
+        let dv = [0usize, 1, 2].map(|a| {
+            let raw = _mm512_sub_pd(
                 _mm512_i32gather_pd::<8>(lo, xs[a].as_ptr()),
                 _mm512_i32gather_pd::<8>(hi, xs[a].as_ptr()),
             );
-            let (d, above, below) = mi.apply(a, d);
+            let (d, above, below) = mi.apply(a, raw);
             code = _mm512_mask_or_epi64(code, above, code, _mm512_set1_epi64(3 << (2 * a)));
             code = _mm512_mask_or_epi64(code, below, code, _mm512_set1_epi64(2 << (2 * a)));
-            // (dx^2 + dy^2) + dz^2, the scalar order.
-            r2 = if a == 0 {
-                _mm512_mul_pd(d, d)
-            } else {
-                _mm512_add_pd(r2, _mm512_mul_pd(d, d))
-            };
-        }
+            d
+        });
+        // (dx^2 + dy^2) + dz^2, the scalar order.
+        let r = _mm512_add_pd(
+            _mm512_add_pd(_mm512_mul_pd(dv[0], dv[0]), _mm512_mul_pd(dv[1], dv[1])),
+            _mm512_mul_pd(dv[2], dv[2]),
+        );
         let keep =
-            _mm512_cmp_pd_mask::<_CMP_LT_OQ>(r2, rc2v) & _mm512_cmp_pd_mask::<_CMP_GT_OQ>(r2, zero);
+            _mm512_cmp_pd_mask::<_CMP_LT_OQ>(r, rc2v) & _mm512_cmp_pd_mask::<_CMP_GT_OQ>(r, zero);
         _mm512_storeu_si512(
             pairs.as_mut_ptr().add(w) as *mut __m512i,
             _mm512_maskz_compress_epi64(keep, pv),
@@ -519,6 +473,13 @@ pub unsafe fn la_select(
             codes.as_mut_ptr().add(w) as *mut __m128i,
             _mm512_cvtepi64_epi8(_mm512_maskz_compress_epi64(keep, code)),
         );
+        let o = w - start;
+        for (out, v) in [&mut *dx, &mut *dy, &mut *dz, &mut *r2]
+            .into_iter()
+            .zip([dv[0], dv[1], dv[2], r])
+        {
+            _mm512_storeu_pd(out.as_mut_ptr().add(o), _mm512_maskz_compress_pd(keep, v));
+        }
         w += keep.count_ones() as usize;
         k += 8;
     }

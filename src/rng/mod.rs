@@ -9,7 +9,10 @@
 //! doi:10.1145/2063384.2063405. Written from the paper's description.
 //! The batch calls run it on the vector unit ([`simd`]), with the same bits.
 
+mod gauss;
 mod simd;
+
+pub use gauss::{box_muller, box_muller_batch};
 
 const PHILOX_M0: u32 = 0xD251_1F53;
 const PHILOX_M1: u32 = 0xCD9E_8D57;
@@ -182,10 +185,12 @@ impl PairRng {
         (r * c, r * s)
     }
 
-    /// N(0,1): first Box-Muller output (words 0,1).
+    /// N(0,1): first Box-Muller output (words 0,1), by [`box_muller`] (no libm, so the same
+    /// bits on every machine; `gaussian_pair`'s first output to round-off).
     #[inline]
     pub fn gaussian(&self, step: u64, purpose: Purpose, a: u32, b: u32) -> f64 {
-        self.gaussian_pair(step, purpose, a, b).0
+        let w = self.bits(step, purpose, a, b);
+        box_muller(w[0], w[1])
     }
 
     /// U[0,1) from word 2 (32-bit resolution), independent of the words used by
