@@ -77,11 +77,17 @@ for scene in bench bench-la; do
 done
 awk -v d="${rate[bench1]}" -v l="${rate[bench-la1]}" -v d2="${rate[bench2]}" -v l2="${rate[bench-la2]}" 'BEGIN {
     printf "Lowe-Andersen step cost / DPD step cost: %.2f on 1 rank, %.2f on 2 ranks\n", d / l, d2 / l2 }'
+# Every bit: 17 significant digits (h5dump's default of 6 would hide a last-bit change).
+state() {
+    for d in position velocity; do
+        h5dump -m %.17g -d "/particles/all/$d/value" "$1" | tail -n +3
+    done
+}
 for scene in bench bench-la; do
-    if cmp -s <(h5dump -d /particles/all/position/value "$tmp/${scene}1.h5" | tail -n +3) <(h5dump -d /particles/all/position/value "$tmp/${scene}2.h5" | tail -n +3); then
-        echo "$scene: final positions on 1 and 2 ranks identical"
+    if cmp -s <(state "$tmp/${scene}1.h5") <(state "$tmp/${scene}2.h5"); then
+        echo "$scene: final positions and velocities on 1 and 2 ranks identical to the bit"
     else
-        echo "$scene: final positions on 1 and 2 ranks DIFFERENT" >&2
+        echo "$scene: final positions or velocities on 1 and 2 ranks DIFFERENT" >&2
         exit 1
     fi
 done
