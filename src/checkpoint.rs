@@ -97,16 +97,16 @@ pub fn read(path: &Path) -> Result<Loaded, String> {
     if !f.exists("/checkpoint/particles") {
         return Err(bad("no /checkpoint/particles"));
     }
-    let (rows, shape) = f.read_f64("/checkpoint/particles")?;
-    if shape.len() != 2 || shape[1] < FIXED_WORDS {
-        return Err(bad("particle table has the wrong shape"));
-    }
     let format = f.get_attr_i64("/checkpoint", "format").unwrap_or(0);
     if format != FORMAT {
         return Err(format!(
             "'{}': checkpoint format {format}, this dpd-par reads format {FORMAT} only (rerun from the start)",
             path.display()
         ));
+    }
+    let (rows, shape) = f.read_f64("/checkpoint/particles")?;
+    if shape.len() != 2 || shape[1] < FIXED_WORDS {
+        return Err(bad("particle table has the wrong shape"));
     }
     let (observer, _) = f.read_f64("/checkpoint/observer")?;
     let step = read_attr_i64(&f, "step").ok_or_else(|| bad("no step attribute"))?;
@@ -127,4 +127,38 @@ fn read_attr_i64(f: &H5File, name: &str) -> Option<i64> {
 
 fn read_attr_f64(f: &H5File, name: &str) -> Option<f64> {
     f.get_attr_f64("/checkpoint", name).ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A checkpoint reads back; one of another format (rows of another layout) is refused
+    /// with a message that names the format.
+    #[test]
+    fn checkpoints_round_trip_and_other_formats_are_refused() {
+        let dir = std::env::temp_dir().join(format!("dpd-par-ckpt-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("c.h5");
+        let rows: Vec<f64> = (0..2 * FIXED_WORDS).map(|k| k as f64).collect();
+        write(&path, 7, 1.5, 2, &rows, FIXED_WORDS, &[0.25], "[run]").unwrap();
+        let l = read(&path).unwrap();
+        assert_eq!(
+            (l.step, l.width, l.rows, l.observer),
+            (7, FIXED_WORDS, rows, vec![0.25])
+        );
+
+        let old = dir.join("old.h5");
+        {
+            let f = H5File::create(&old).unwrap();
+            f.write_f64("/checkpoint/particles", &[0.0; 15], &[1, 15])
+                .unwrap();
+            f.write_f64("/checkpoint/observer", &[0.0], &[1]).unwrap();
+            f.set_attr_i64("/checkpoint", "step", 3).unwrap();
+            f.set_attr_i64("/checkpoint", "format", 1).unwrap();
+        }
+        let e = read(&old).err().unwrap();
+        assert!(e.contains("format 1") && e.contains("format 2"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
 }
