@@ -9,7 +9,7 @@ use std::time::Instant;
 pub enum Section {
     /// Pair forces: the neighbour-list loop, or the Lowe-Andersen conservative forces.
     Pair = 0,
-    /// Sorting by cell, the cell and neighbour lists, the Lowe-Andersen pair search.
+    /// Sorting by cell, the cell and neighbour lists, the Lowe-Andersen list build.
     Neighbour,
     /// Exchange, borders, forward and reverse, and the step's reductions, waits included:
     /// time a rank spends waiting for a slower one shows up here.

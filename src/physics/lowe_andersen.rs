@@ -226,7 +226,7 @@ pub struct LaWork {
     force_batch: ForceBatch,
 }
 
-/// Scratch of [`LaWork::pair_forces`]: one batch for the evaluator.
+/// Scratch of [`LaWork::select_forces`]: one batch for the evaluator.
 #[derive(Default)]
 struct ForceBatch {
     /// Separations, one array an axis, and the fixed-point forces of the vector prefix.
@@ -763,7 +763,7 @@ impl LoweAndersen {
     }
 
     /// The exchanges of the four colours of x-parity `px`, in the recorded order (after
-    /// [`LaWork::select`] and [`LoweAndersen::draw`]). Adds the momentum given to each
+    /// [`LaWork::select_forces`] and [`LoweAndersen::draw`]). Adds the momentum given to each
     /// frozen body to `impulse`. Returns the number of exchanges.
     pub fn sweep(&self, w: &mut LaWork, px: usize, impulse: &mut [[f64; 3]]) -> u64 {
         let (from, to) = (
