@@ -839,6 +839,29 @@ mod tests {
 
     use crate::rng::test_lcg as lcg;
 
+    /// The skin follows from the box, rc and `run.skin` alone: shrunk until four cells fit,
+    /// grown into the cells up to 1.5x.
+    #[test]
+    fn skin_and_grid_follow_from_the_scene() {
+        let b20 = SimBox::new([20.0; 3]);
+        assert_eq!(LaGrid::skin(&b20, 1.0, 0.3), Ok(0.3));
+        let g = LaGrid::new(&b20, 1.3).unwrap();
+        assert_eq!(g.n, [14; 3]);
+        let s = g.filling_skin(1.0, 0.45);
+        assert!((s - 0.999 * (20.0 / 14.0 - 1.0)).abs() < 1e-15 && 1.0 + s < g.w[0]);
+        let b10 = SimBox::new([10.0; 3]);
+        let g = LaGrid::new(&b10, 1.3).unwrap();
+        assert_eq!((g.n, g.filling_skin(1.0, 0.45)), ([6; 3], 0.45));
+        let small = SimBox::new([5.0, 6.0, 7.0]);
+        let s = LaGrid::skin(&small, 1.0, 0.3).unwrap();
+        assert!((s - 0.999 * 0.25).abs() < 1e-15);
+        assert_eq!(LaGrid::new(&small, 1.0 + s).unwrap().n, [4; 3]);
+        assert_eq!(
+            LaGrid::skin(&SimBox::new([6.0, 3.9, 6.0]), 1.0, 0.3),
+            Err((1, 3.9))
+        );
+    }
+
     #[test]
     fn min_image_codes_index_the_shift_values() {
         let values = [4.0f64].map(|l| [0.0, -0.0, l, -l])[0];
