@@ -401,9 +401,9 @@ impl LaWork {
         self.src.len()
     }
 
-    /// At a rebuild: sorts the offered copies by (cell, id) and gathers their state. `get(src)` returns
-    /// (x, species, 1/m or 0, 1/m of the reduced mass, body); velocities come later
-    /// ([`LaWork::load_v`]).
+    /// At a rebuild: sorts the offered copies by (cell, id) and gathers their state.
+    /// `get(src)` returns (x, species, 1/m or 0, 1/m of the reduced mass, body); later
+    /// positions come from [`LaWork::load_x`], velocities from [`LaWork::load_v`].
     pub fn fill(
         &mut self,
         c0: usize,

@@ -1,10 +1,10 @@
 //! AVX-512F kernels of the pair loops, eight list entries (or pairs, or candidates) per
 //! instruction: the force pass's stage A, velocity terms and fixed-point conversion, the
-//! neighbour-list build's distance tests, and the Lowe-Andersen select and separations. Each is bit
-//! for bit the scalar code it stands in for (in `pair_loop` and `lowe_andersen`): the same
-//! subtractions, products and sums in the same order, then compares, so the output is the
-//! same whichever runs. The unit tests there and the `DPD_PAR_SCALAR` integration tests
-//! check it.
+//! neighbour-list build's distance tests, and the Lowe-Andersen list build (both passes)
+//! and per-step select. Each is bit for bit the scalar code it stands in for (in
+//! `pair_loop` and `lowe_andersen`): the same subtractions, products and sums in the same
+//! order, then compares, so the output is the same whichever runs. The unit tests there and
+//! the `DPD_PAR_SCALAR` integration tests check it.
 //!
 //! Arrays the kernels read carry [`SLACK`] entries of padding, and masks act on results
 //! only: a masked load whose masked-off lanes reach past the data ran 4x slower here.
