@@ -2,7 +2,7 @@
 # Lowe-Andersen stability: <kBT> against Gamma*dt (Gamma varied at dt = 0.01) and against dt
 # at fixed Gamma (fluid 1, Gamma = 10, and fluid 5, Gamma = 150), a = 25, n = 3, 8^3 box.
 # Writes OUT/la-stability.md.
-#   scripts/la_stability.sh            # about 3 min on 2 cores
+#   scripts/la_stability.sh            # about 1 min on 2 cores (56 s on 2026-12-15)
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bash scripts/setup.sh
