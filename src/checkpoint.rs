@@ -22,7 +22,7 @@ pub fn pack_local(p: &Particles, x_built: &[[f64; 3]], out: &mut Vec<f64>) {
     );
     out.clear();
     let st = p.extra_stride;
-    for (i, xb) in x_built.iter().enumerate().take(p.n_local) {
+    for (i, xb) in x_built.iter().enumerate() {
         out.push(p.id[i] as f64);
         out.push(p.species[i] as f64);
         out.push(p.body[i] as f64);

@@ -201,9 +201,9 @@ pub struct LaWork {
     pub colour_start: [usize; 9],
     /// Per axis, the shift values a code stands for: +0, -0, +L, -L.
     shift_values: [[f64; 4]; 3],
-    /// The accepted pairs of this step, in sweep order: (pair, its Gaussian number), and
-    /// the Philox words 0 and 1 of each, and their Gaussians in a row.
-    accepted: Vec<(u32, f64)>,
+    /// The accepted pairs of this step, in sweep order, the Philox words 0 and 1 of each,
+    /// and its Gaussian number.
+    accepted: Vec<u32>,
     accepted_words: Vec<[u32; 2]>,
     gauss: Vec<f64>,
     // One chunk of the draw: ids and Philox words.
@@ -219,10 +219,9 @@ pub struct LaWork {
     /// Skip the vector passes (tests compare both).
     scalar_only: bool,
     /// One block's candidates (entry, entry), cell pair by cell pair; only a prefix is
-    /// valid, cell pair p ends at `cand_end[p]`.
+    /// valid.
     cand_i: Vec<u32>,
     cand_j: Vec<u32>,
-    cand_end: [usize; 14],
     force_batch: ForceBatch,
 }
 
@@ -505,7 +504,6 @@ impl LaWork {
     pub fn build_list(&mut self, bx: &SimBox, reach: f64) {
         let reach2 = reach * reach;
         self.list.clear();
-        self.shift_values = bx.length.map(|l| [0.0, -0.0, l, -l]);
         let (ny, nz) = (self.ny, self.nz);
         for colour in 0..8 {
             self.list_colour_start[colour] = self.list.len();
@@ -551,7 +549,7 @@ impl LaWork {
         let wraps =
             corner[1] + 1 == ny || corner[2] + 1 == nz || self.c0 + corner[0] + 1 >= self.nx;
         let simd = !self.scalar_only && pair_simd::available();
-        if simd {
+        let m = if simd {
             // SAFETY: AVX-512F was detected; xs is padded; the candidate arrays hold every
             // combination plus 16.
             #[cfg(target_arch = "x86_64")]
@@ -566,16 +564,17 @@ impl LaWork {
                     wraps,
                     &mut self.cand_i,
                     &mut self.cand_j,
-                    &mut self.cand_end,
-                );
+                )
             }
+            #[cfg(not(target_arch = "x86_64"))]
+            0
         } else {
             // Branch-free (the reach test is a coin flip for the branch predictor): every
             // candidate is written and the count advances only for those within reach.
             let h = l.map(|v| 0.5 * v);
             let [xs, ys, zs] = &self.xs;
             let mut m = 0;
-            for (p, &(a, b)) in BLOCK_PAIRS.iter().enumerate() {
+            for &(a, b) in &BLOCK_PAIRS {
                 let (a0, a1) = cells[a];
                 let (b0, b1) = cells[b];
                 for i in a0..a1 {
@@ -591,10 +590,9 @@ impl LaWork {
                         m += (r2 < reach2) as usize;
                     }
                 }
-                self.cand_end[p] = m;
             }
-        }
-        let m = self.cand_end[13];
+            m
+        };
         // Pass 2: canonical orientation (lower id first), frozen-frozen pairs dropped.
         let (id, inv_m) = (&self.id[..], &self.inv_m[..]);
         let (ci, cj) = (&self.cand_i[..m], &self.cand_j[..m]);
@@ -748,7 +746,7 @@ impl LoweAndersen {
                 .bits_batch(step, Purpose::LoweAccept, id_lo, id_hi, bits);
             for (k, b) in bits.iter().enumerate() {
                 if (b[2] as u64) < self.threshold {
-                    w.accepted.push(((c * CHUNK + k) as u32, 0.0));
+                    w.accepted.push((c * CHUNK + k) as u32);
                     w.accepted_words.push([b[0], b[1]]);
                 }
             }
@@ -757,9 +755,6 @@ impl LoweAndersen {
         // in the sweep, whose exchanges wait on each other.
         w.gauss.resize(w.accepted.len(), 0.0);
         box_muller_batch(&w.accepted_words, &mut w.gauss);
-        for (a, &g) in w.accepted.iter_mut().zip(&w.gauss) {
-            a.1 = g;
-        }
     }
 
     /// The exchanges of the four colours of x-parity `px`, in the recorded order (after
@@ -770,11 +765,10 @@ impl LoweAndersen {
             w.colour_start[4 * px] as u32,
             w.colour_start[4 * px + 4] as u32,
         );
-        let a = w.accepted.partition_point(|e| e.0 < from);
-        let b = w.accepted.partition_point(|e| e.0 < to);
+        let a = w.accepted.partition_point(|&k| k < from);
+        let b = w.accepted.partition_point(|&k| k < to);
         for q in a..b {
-            let (k, g) = w.accepted[q];
-            let k = k as usize;
+            let (k, g) = (w.accepted[q] as usize, w.gauss[q]);
             let (lo, hi) = (w.pairs[k][0] as usize, w.pairs[k][1] as usize);
             self.exchange(w, lo, hi, w.separation(k), g, impulse);
         }

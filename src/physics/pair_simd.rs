@@ -492,9 +492,8 @@ pub unsafe fn la_select(
 /// Pass 1 of the Lowe-Andersen list build for one block
 /// ([`crate::physics::lowe_andersen::LaWork::build_list`]): for each cell pair (a, b) of
 /// `pairs` in turn, i in a ascending, the j in b (j > i when a == b) whose minimum-image
-/// r^2 is below `reach2`, in ascending order, appended as (i, j) to `cand_i`, `cand_j` from
-/// slot 0; `cand_end[p]` is the end of cell pair p. The scalar loop's operations, eight j
-/// at a time.
+/// r^2 is below `reach2`, in ascending order, written as (i, j) to `cand_i`, `cand_j` from
+/// slot 0; returns their count. The scalar loop's operations, eight j at a time.
 ///
 /// Without `wraps` (no cell of the block on a periodic face) every shift is +0, which
 /// changes no r^2 bit, so the shifts are skipped.
@@ -514,12 +513,11 @@ pub unsafe fn la_block_candidates(
     wraps: bool,
     cand_i: &mut [u32],
     cand_j: &mut [u32],
-    cand_end: &mut [usize; 14],
-) {
+) -> usize {
     if wraps {
-        block_candidates::<true>(xs, cells, pairs, length, reach2, cand_i, cand_j, cand_end)
+        block_candidates::<true>(xs, cells, pairs, length, reach2, cand_i, cand_j)
     } else {
-        block_candidates::<false>(xs, cells, pairs, length, reach2, cand_i, cand_j, cand_end)
+        block_candidates::<false>(xs, cells, pairs, length, reach2, cand_i, cand_j)
     }
 }
 
@@ -534,8 +532,7 @@ unsafe fn block_candidates<const WRAP: bool>(
     reach2: f64,
     cand_i: &mut [u32],
     cand_j: &mut [u32],
-    cand_end: &mut [usize; 14],
-) {
+) -> usize {
     let room: usize = pairs
         .iter()
         .map(|&(a, b)| (cells[a].1 - cells[a].0) * (cells[b].1 - cells[b].0))
@@ -548,7 +545,7 @@ unsafe fn block_candidates<const WRAP: bool>(
     let reach = _mm512_set1_pd(reach2);
     let iota = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 0, 0, 0, 0, 0, 0, 0, 0);
     let mut m = 0;
-    for (p, &(a, b)) in pairs.iter().enumerate() {
+    for &(a, b) in pairs {
         let (a0, a1) = cells[a];
         let (b0, b1) = cells[b];
         for i in a0..a1 {
@@ -581,8 +578,8 @@ unsafe fn block_candidates<const WRAP: bool>(
                 j += 8;
             }
         }
-        cand_end[p] = m;
     }
+    m
 }
 
 /// Pass 2 of the Lowe-Andersen list build on the longest prefix of the candidates that is a
