@@ -2,6 +2,10 @@
 //! bit for bit, on any number of ranks. See README.md for the user's view and `sim.rs` for
 //! the step order.
 
+// Loops over the three components of a vector, or over parallel arrays, read clearer
+// indexed.
+#![allow(clippy::needless_range_loop)]
+
 pub mod checkpoint;
 pub mod comm;
 pub mod compact;

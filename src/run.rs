@@ -398,7 +398,7 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
     // An output error on rank 0 is agreed on at the next status reduction, so no rank waits.
     let mut io_err: Option<String> = None;
     let mut interrupted = false;
-    let mut history: Vec<(f64, f64, Vec<(&'static str, Estimate)>)> = Vec::new();
+    let mut history: Vec<HistoryRow> = Vec::new();
     let mut last_history_samples = 0;
     let dt = scene.run.dt;
     let io = |r: Result<(), String>| r.map_err(Failure::Io);
@@ -449,7 +449,7 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
             Ok(()) => {}
         }
         let snap_due = scene.output.snapshot_every > 0
-            && step % scene.output.snapshot_every == 0
+            && step.is_multiple_of(scene.output.snapshot_every)
             && step < total_steps;
         if snap_due {
             let s = gather_snapshot(t, &engine, &mut rows, &mut gathered);
@@ -461,7 +461,7 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
         }
         let interrupt = status[ST_SIGNAL] != 0;
         let ckpt_due =
-            scene.output.checkpoint_every > 0 && step % scene.output.checkpoint_every == 0;
+            scene.output.checkpoint_every > 0 && step.is_multiple_of(scene.output.checkpoint_every);
         if ckpt_due || interrupt {
             write_checkpoint(
                 t,
@@ -522,7 +522,7 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
             break;
         }
         if let Some(rel) = target {
-            if t.rank() == 0 && n % 16 == 0 && n != last_target_check {
+            if t.rank() == 0 && n.is_multiple_of(16) && n != last_target_check {
                 last_target_check = n;
                 status[ST_TARGET] = target_state(&observer, rel).0 as i64;
             }
@@ -775,7 +775,7 @@ fn sample_if_due(
     gathered: &mut Vec<f64>,
 ) -> Result<(), Failure> {
     if let Some((_, _, every)) = ob.spec.rdf {
-        if step >= ob.spec.first && step % every == 0 {
+        if step >= ob.spec.first && step.is_multiple_of(every) {
             rows.clear();
             for i in 0..e.p.n_local {
                 if !e.species.frozen[e.p.species[i] as usize] {
@@ -1105,9 +1105,13 @@ fn print_startup(scene: &Scene, e: &Engine, ob: &Observer, counts: &[f64], start
     println!("  vector kernels: {}", crate::cpu::describe());
 }
 
+/// One row of the error history: wall seconds, simulated time, and each headline number's
+/// estimate then.
+type HistoryRow = (f64, f64, Vec<(&'static str, Estimate)>);
+
 /// Error against wall-clock time for each headline number (relative error where the mean is
 /// not zero), so a user sees what a target precision costs.
-fn print_history(h: &[(f64, f64, Vec<(&'static str, Estimate)>)]) {
+fn print_history(h: &[HistoryRow]) {
     if h.len() < 2 {
         return;
     }

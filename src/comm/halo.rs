@@ -198,11 +198,11 @@ impl Halo {
     ) {
         self.send_left.clear();
         self.send_right.clear();
-        for i in self.sent_left.0..self.sent_left.1 {
-            self.send_left.extend_from_slice(&owned[i]);
+        for row in &owned[self.sent_left.0..self.sent_left.1] {
+            self.send_left.extend_from_slice(row);
         }
-        for i in self.sent_right.0..self.sent_right.1 {
-            self.send_right.extend_from_slice(&owned[i]);
+        for row in &owned[self.sent_right.0..self.sent_right.1] {
+            self.send_right.extend_from_slice(row);
         }
         let (gl, gr) = (self.ghosts_left, self.ghosts_right);
         self.shift_sized(t, 3 * (gl.1 - gl.0), 3 * (gr.1 - gr.0));
@@ -225,8 +225,8 @@ impl Halo {
         let (gl, gr) = (self.ghosts_left, self.ghosts_right);
         for (buf, range) in [(&mut self.send_left, gl), (&mut self.send_right, gr)] {
             buf.clear();
-            for g in range.0 - n_local..range.1 - n_local {
-                buf.extend(ghosts[g].iter().map(|&q| f64::from_bits(q as u64)));
+            for row in &ghosts[range.0 - n_local..range.1 - n_local] {
+                buf.extend(row.iter().map(|&q| f64::from_bits(q as u64)));
             }
         }
         let (sl, sr) = (self.sent_left, self.sent_right);

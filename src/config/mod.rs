@@ -202,7 +202,7 @@ fn read_scene(r: &mut Reader) -> Result<Scene, InputError> {
     let rc = r.positive("fluid.rc", Some(1.0))?;
     let box_length = r.vec3("box.length", None)?;
     for (k, &l) in box_length.iter().enumerate() {
-        if !(l >= 3.0 * rc) {
+        if l.is_nan() || l < 3.0 * rc {
             return Err(r.err(
                 "box.length",
                 &format!("{box_length:?}"),

@@ -116,7 +116,7 @@ impl<'a> Reader<'a> {
 
     pub fn positive(&mut self, path: &str, default: Option<f64>) -> Result<f64, InputError> {
         let x = self.f64(path, default)?;
-        if !(x > 0.0) || !x.is_finite() {
+        if !x.is_finite() || x <= 0.0 {
             return Err(self.err(path, &x.to_string(), "must be a finite number > 0"));
         }
         Ok(x)
@@ -124,7 +124,7 @@ impl<'a> Reader<'a> {
 
     pub fn non_negative(&mut self, path: &str, default: Option<f64>) -> Result<f64, InputError> {
         let x = self.f64(path, default)?;
-        if !(x >= 0.0) || !x.is_finite() {
+        if !x.is_finite() || x < 0.0 {
             return Err(self.err(path, &x.to_string(), "must be a finite number >= 0"));
         }
         Ok(x)

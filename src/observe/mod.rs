@@ -130,7 +130,7 @@ impl Observer {
     }
 
     pub fn is_sample_step(&self, step: u64) -> bool {
-        step >= self.spec.first && step % self.spec.every == 0
+        step >= self.spec.first && step.is_multiple_of(self.spec.every)
     }
 
     pub fn msd_stride(&self) -> usize {

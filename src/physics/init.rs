@@ -78,7 +78,7 @@ pub fn initial_state(
         if frozen[s] {
             continue;
         }
-        let mut rng = stream(seed ^ 0x5eed_0f_7e10c17e, p.id);
+        let mut rng = stream(seed ^ 0x5e_ed0f_7e10_c17e, p.id);
         let sd = (kt / mass[s]).sqrt();
         p.v = [
             sd * normal(&mut rng),

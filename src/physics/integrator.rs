@@ -3,6 +3,7 @@
 //! 2. v~ = v(t) + lambda dt f(t)/m
 //! 3. f(t+dt) = f(r(t+dt), v~)
 //! 4. v(t+dt) = v(t) + dt/2 (f(t) + f(t+dt))/m
+//!
 //! Step 4 is split into two half kicks (one in `first_half`, one in `second_half`); the
 //! rounding differs from the one-line form but is the same on every rank.
 
