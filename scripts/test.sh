@@ -23,6 +23,17 @@ short() { # name, then the command
         status=1
     fi
 }
+# Formatting and lints: the code stays rustfmt-clean and clippy-clean (where installed).
+if cargo fmt --version > /dev/null 2>&1; then
+    short "cargo fmt --check" cargo fmt --all -- --check
+else
+    echo "cargo fmt not installed: format check skipped"
+fi
+if cargo clippy --version > /dev/null 2>&1; then
+    short "cargo clippy -D warnings" cargo clippy --release --all-targets --quiet -- -D warnings
+else
+    echo "cargo clippy not installed: lint check skipped"
+fi
 short "table2.sh --quick" env OUT="$scripts_dir/table2" FLUIDS="1 6" bash scripts/table2.sh --quick --checks 6
 short "fig2.sh --quick" env OUT="$scripts_dir/fig2" POINTS="2:0.02:0.05 6:0.5:0.05" NO_PLOTS=1 \
     TABLE2="$scripts_dir/table2/table2.csv" bash scripts/fig2.sh --quick

@@ -28,7 +28,7 @@
 //! DPD forces need no reverse communication: a pair with a ghost is computed on both ranks. When the
 //! list is rebuilt changes no bit of the trajectory: every pair within rc is in any valid
 //! list, and each pair's force does not depend on where or when it is found.
-//! Observables, status checks and output are the driver's business (`run.rs`), after step 8.
+//! Observables, status checks and output are the driver's business (`run.rs`), after step 6.
 
 use crate::comm::halo::{Halo, LostParticle};
 use crate::comm::Transport;
