@@ -20,6 +20,8 @@
 #   FLUIDS="2 6" OUT=results/f2 scripts/fig2.sh      (NO_PLOTS=1: skip the PNG)
 #   POINTS="5:0.004:0.02 7:0.3:0.05" scripts/fig2.sh  # fluid:Re:eps, instead of the defaults
 #   REUSE=1 scripts/fig2.sh         # keep finished runs of unchanged scenes
+#   MERGE="results/a/fig2.csv results/b/fig2.csv" OUT=results/all scripts/fig2.sh
+#                                    # tables over earlier sweeps (with POINTS: and new runs)
 #   JOBS=2 RANKS=1                   # runs at a time and ranks per run (the defaults)
 #   DT=0.0025 TABLE2=ref.csv         # another dt, with mu and R_SE measured at it
 set -euo pipefail
@@ -36,6 +38,8 @@ fluids="${FLUIDS:-2 5 6 7}"
 points="${POINTS:-5:0.001:0.05 6:0.5:0.04 6:0.9:0.03 5:0.0018:0.04 5:0.003:0.025 2:0.009:0.04 \
 2:0.005:0.05 7:0.1:0.1 7:0.2:0.05 5:0.0045:0.02 7:0.4:0.03 2:0.02:0.025 7:0.7:0.02 \
 5:0.009:0.02 2:0.04:0.02}"
+# MERGE="a/fig2.csv b/fig2.csv": also tabulate those earlier runs (then no default points).
+[ -n "${MERGE:-}" ] && points="${POINTS:-}"
 out="${OUT:-results/fig2}"
 table2="${TABLE2:-results/table2/table2.csv}"
 mkdir -p "$out/runs"
@@ -179,6 +183,14 @@ for tag in "${tags[@]}"; do
     echo "fluid $n, Re $re: Re = $rem +- $reme, Cs = $cs +- $cse, R_S = $rs +- $rse_m (R_SE $rse), sampled $st t, wall $w s, stopped by $stopped"
 done
 
+# Rows of earlier sweeps; files older than r_se_inf and pe lack them, and they follow from
+# the other columns as above.
+for m in ${MERGE:-}; do
+    awk -F, -v OFS=, 'NR > 1 { pi = 3.141592653589793
+        if (NF < 28) $28 = sprintf("%.5g", $16 / (1 + 2.8373 * $16 / 10))
+        if (NF < 29) $29 = sprintf("%.4g", $4 * 6 * pi * $18 * $18 * $16 / 3)
+        print }' "$m" >> "$csv"
+done
 sorted="$(tail -n +2 "$csv" | sort -t, -k1,1n -k2,2g)"
 { head -1 "$csv"; echo "$sorted"; } > "$csv.tmp" && mv "$csv.tmp" "$csv"
 
@@ -233,7 +245,9 @@ sorted="$(tail -n +2 "$csv" | sort -t, -k1,1n -k2,2g)"
     done
 } > "$out/table3.md"
 cat "$out/fig2.md" "$out/table3.md"
-if [ "${NO_PLOTS:-0}" != 1 ] && bash scripts/plots.sh --out "$out" --fig2 "$csv" > /dev/null 2>&1; then
+if [ "${NO_PLOTS:-0}" = 1 ]; then
+    echo "fig2.sh: wrote $csv, $out/fig2.md and $out/table3.md (plots skipped: NO_PLOTS=1)"
+elif bash scripts/plots.sh --out "$out" --fig2 "$csv" > /dev/null 2>&1; then
     echo "fig2.sh: wrote $csv, $out/fig2.md, $out/table3.md, $out/fig2.png and $out/fig2-pe.png"
 else
     echo "fig2.sh: wrote $csv, $out/fig2.md and $out/table3.md (no plot: scripts/plots.sh could not run)"

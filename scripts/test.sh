@@ -37,6 +37,8 @@ fi
 short "table2.sh --quick" env OUT="$scripts_dir/table2" FLUIDS="1 6" bash scripts/table2.sh --quick --checks 6
 short "fig2.sh --quick" env OUT="$scripts_dir/fig2" POINTS="2:0.02:0.05 6:0.5:0.05" NO_PLOTS=1 \
     TABLE2="$scripts_dir/table2/table2.csv" bash scripts/fig2.sh --quick
+short "fig2.sh MERGE" env OUT="$scripts_dir/fig2-merged" MERGE="$scripts_dir/fig2/fig2.csv" NO_PLOTS=1 \
+    bash scripts/fig2.sh --quick
 passed="$(awk '/^test result:/ { for (i = 1; i <= NF; i++) if ($i ~ /^passed;?$/) s += $(i-1) } END { print s + 0 }' "$log")"
 failed="$(awk '/^test result:/ { for (i = 1; i <= NF; i++) if ($i ~ /^failed;?$/) s += $(i-1) } END { print s + 0 }' "$log")"
 echo "tests: $passed passed, $failed failed"

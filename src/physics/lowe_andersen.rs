@@ -709,6 +709,8 @@ pub struct LoweAndersen {
     /// Acceptance threshold on a 32-bit word: Gamma dt 2^32.
     threshold: u64,
     kt: f64,
+    /// sqrt(kBT / mu) of two unit masses, sqrt(2 kBT), as the general formula rounds it.
+    unit_speed: f64,
     rng: PairRng,
 }
 
@@ -718,6 +720,7 @@ impl LoweAndersen {
         LoweAndersen {
             threshold: (prob * 4_294_967_296.0).round() as u64,
             kt,
+            unit_speed: (kt * (1.0f64 + 1.0)).sqrt(),
             rng: PairRng::new(seed),
         }
     }
@@ -744,12 +747,18 @@ impl LoweAndersen {
             let bits = &mut w.bits[..n];
             self.rng
                 .bits_batch(step, Purpose::LoweAccept, id_lo, id_hi, bits);
+            // Branch-free: every pair is written at the end, which moves on only when
+            // accepted. At Gamma dt = 0.375 a branch here mispredicted about every third pair.
+            let mut m = w.accepted.len();
+            w.accepted.resize(m + n, 0);
+            w.accepted_words.resize(m + n, [0; 2]);
             for (k, b) in bits.iter().enumerate() {
-                if (b[2] as u64) < self.threshold {
-                    w.accepted.push((c * CHUNK + k) as u32);
-                    w.accepted_words.push([b[0], b[1]]);
-                }
+                w.accepted[m] = (c * CHUNK + k) as u32;
+                w.accepted_words[m] = [b[0], b[1]];
+                m += ((b[2] as u64) < self.threshold) as usize;
             }
+            w.accepted.truncate(m);
+            w.accepted_words.truncate(m);
         }
         // Box-Muller from words 0 and 1 (word 2 was the acceptance draw), here rather than
         // in the sweep, whose exchanges wait on each other.
@@ -792,6 +801,18 @@ impl LoweAndersen {
         let e = [sep[0] * inv_r, sep[1] * inv_r, sep[2] * inv_r];
         let (vl, vh) = (w.v[lo], w.v[hi]);
         let u = (vl[0] - vh[0]) * e[0] + (vl[1] - vh[1]) * e[1] + (vl[2] - vh[2]) * e[2];
+        if im_lo == 1.0 && im_hi == 1.0 {
+            // Unit masses, the usual case: 1/mu = 2, so dividing by it (halving) and
+            // multiplying by 1/m = 1 are exact, and this gives the general branch's bits with
+            // a shorter chain from one exchange to the next that shares a particle.
+            let dp = (self.unit_speed * g - u) * 0.5;
+            for k in 0..3 {
+                let q = dp * e[k];
+                w.v[lo][k] += q;
+                w.v[hi][k] -= q;
+            }
+            return;
+        }
         let dp = if im_lo != 0.0 && im_hi != 0.0 {
             // Free pair: dp = mu (u' - u), u' = sqrt(kBT / mu) g.
             let inv_mu = im_lo + im_hi;
@@ -1095,6 +1116,42 @@ mod tests {
             let corr = lag / n as f64 / var;
             assert!((corr - (1.0 - alpha)).abs() < 0.01, "correlation {corr}");
             assert_eq!(&v[1..], &[0.3, 0.0]);
+        }
+    }
+
+    /// The unit-mass branch of an exchange gives the general formula's bits,
+    /// dp = (sqrt(kBT (1/m_lo + 1/m_hi)) g - u) / (1/m_lo + 1/m_hi), v_lo += dp e / m_lo,
+    /// v_hi -= dp e / m_hi, over many random pairs and temperatures.
+    #[test]
+    fn unit_mass_exchange_has_the_general_bits() {
+        let mut rnd = lcg(99);
+        for _ in 0..2000 {
+            let kt = 0.05 + 3.0 * rnd();
+            let la = LoweAndersen::new(0.5, kt, 1);
+            let mut w = LaWork {
+                inv_m: vec![1.0, 1.0],
+                inv_m_mu: vec![1.0, 1.0],
+                body: vec![u16::MAX, u16::MAX],
+                ..Default::default()
+            };
+            let v0 = [0, 1].map(|_| [rnd() - 0.5, 2.0 * rnd() - 1.0, rnd()]);
+            w.v = v0.to_vec();
+            let d = [rnd() - 0.5, rnd() - 0.5, rnd() - 0.5];
+            let sep = [d[0], d[1], d[2], d[0] * d[0] + d[1] * d[1] + d[2] * d[2]];
+            let g = 4.0 * rnd() - 2.0;
+            la.exchange(&mut w, 0, 1, sep, g, &mut []);
+            let (im_lo, im_hi): (f64, f64) = (std::hint::black_box(1.0), std::hint::black_box(1.0));
+            let inv_r = 1.0 / sep[3].sqrt();
+            let e = [sep[0] * inv_r, sep[1] * inv_r, sep[2] * inv_r];
+            let (a, b) = (v0[0], v0[1]);
+            let u = (a[0] - b[0]) * e[0] + (a[1] - b[1]) * e[1] + (a[2] - b[2]) * e[2];
+            let inv_mu = im_lo + im_hi;
+            let dp = ((kt * inv_mu).sqrt() * g - u) / inv_mu;
+            for k in 0..3 {
+                let q = dp * e[k];
+                assert_eq!(w.v[0][k].to_bits(), (v0[0][k] + q * im_lo).to_bits());
+                assert_eq!(w.v[1][k].to_bits(), (v0[1][k] - q * im_hi).to_bits());
+            }
         }
     }
 }
