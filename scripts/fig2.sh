@@ -170,6 +170,7 @@ for tag in "${tags[@]}"; do
     st="$(sed -nE 's/.*sampled ([0-9.]+) t .*/\1/p' "$log")"
     stopped="steps"
     grep -q '^target error .* reached at step' "$log" && stopped="target"
+    grep -q '^interrupted at step' "$log" && stopped="signal"
     awk -v n="$n" -v ret="$re" -v eps="$eps" -v re="$rem" -v ree="$reme" -v cs="$cs" -v cse="$cse" \
         -v u="$u" -v ue="$ue" -v ui="$ui" -v uie="$uie" -v rs="$rs" -v rsem="$rse_m" -v rse="$rse" \
         -v rsee="$rsee" -v mu="$mu" -v mue="$mue" -v f="$f" -v tau="$tau" -v st="$st" -v w="$w" \

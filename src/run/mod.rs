@@ -589,6 +589,8 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
             "stopped_by",
             if target_met {
                 "target_error"
+            } else if interrupted {
+                "signal"
             } else {
                 "run.steps"
             },
@@ -605,6 +607,12 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
             if target_met {
                 format!(
                     "target error {rel:e} reached at step {} by every targeted number ({}; {worst})",
+                    engine.step,
+                    names.join(", ")
+                )
+            } else if interrupted {
+                format!(
+                    "target error {rel:e} not reached: interrupted at step {} ({worst}; targeted: {})",
                     engine.step,
                     names.join(", ")
                 )
