@@ -20,6 +20,7 @@
 #   FLUIDS="2 6" OUT=results/f2 scripts/fig2.sh      (NO_PLOTS=1: skip the PNG)
 #   POINTS="5:0.004:0.02 7:0.3:0.05" scripts/fig2.sh  # fluid:Re:eps, instead of the defaults
 #   REUSE=1 scripts/fig2.sh         # keep finished runs of unchanged scenes
+#   COLLECT=1 scripts/fig2.sh       # tabulate OUT's runs as they are (also interrupted ones)
 #   MERGE="results/a/fig2.csv results/b/fig2.csv" OUT=results/all scripts/fig2.sh
 #                                    # tables over earlier sweeps (with POINTS: and new runs)
 #   JOBS=2 RANKS=1                   # runs at a time and ranks per run (the defaults)
@@ -127,6 +128,10 @@ running=0
 failed=0
 for tag in "${tags[@]}"; do
     log="$out/runs/$tag.log"
+    if [ "${COLLECT:-0}" = 1 ]; then
+        grep -q '^results' "$log" 2> /dev/null || { echo "fig2.sh: COLLECT=1, but $log has no results" >&2; exit 1; }
+        continue
+    fi
     # A finished run is kept only if it ran the very scene written above.
     if [ "${REUSE:-0}" = 1 ] && cmp -s "$out/runs/$tag.toml" "$out/runs/$tag.ran.toml" \
         && grep -q '^results' "$log" 2> /dev/null && ! grep -q '^interrupted' "$log"; then
