@@ -251,7 +251,9 @@ pub fn apply_set(root: &mut toml::Table, assignment: &str) -> Result<(), InputEr
         return Err(bad("expected key.path=value"));
     }
     let value = match format!("v = {raw}").parse::<toml::Table>() {
-        Ok(mut t) => t.remove("v").unwrap(),
+        Ok(mut t) => t
+            .remove("v")
+            .unwrap_or_else(|| Value::String(raw.to_string())),
         Err(_) => Value::String(raw.to_string()),
     };
     let parts: Vec<&str> = key.split('.').collect();

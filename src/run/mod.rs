@@ -962,13 +962,13 @@ fn record_history(
 fn write_curves(out: &RunOutput, ob: &Observer) -> Result<(), Failure> {
     let f = &out.file;
     let io = |r: Result<(), String>| r.map_err(Failure::Io);
-    if let Some([z, rho, vx, vy, vz]) = ob.profile() {
+    if let (Some([z, rho, vx, vy, vz]), Some((axis, _))) = (ob.profile(), ob.spec.profile) {
         let n = z.len();
         io(f.write_f64("/profile/position", &z, &[n]))?;
         io(f.write_f64("/profile/density", &rho, &[n]))?;
         let v: Vec<f64> = (0..n).flat_map(|i| [vx[i], vy[i], vz[i]]).collect();
         io(f.write_f64("/profile/velocity", &v, &[n, 3]))?;
-        io(f.set_attr_i64("/profile", "axis", ob.spec.profile.unwrap().0 as i64))?;
+        io(f.set_attr_i64("/profile", "axis", axis as i64))?;
         io(f.set_attr_i64("/profile", "samples", ob.profile_samples as i64))?;
         if let Some(res) = ob.poiseuille_residual() {
             io(f.set_attr_f64("/profile", "poiseuille_amplitude", ob.amplitude.mean()))?;

@@ -154,11 +154,11 @@ pub(super) type HistoryRow = (f64, f64, Vec<(&'static str, Estimate)>);
 /// Error against wall-clock time for each headline number (relative error where the mean is
 /// not zero), so a user sees what a target precision costs.
 pub(super) fn print_history(h: &[HistoryRow]) {
-    if h.len() < 2 {
+    let Some(last) = h.last().filter(|_| h.len() >= 2) else {
         return;
-    }
+    };
     println!("error against run time (wall s, simulated t: stderr):");
-    let names: Vec<&str> = h.last().unwrap().2.iter().map(|(n, _)| *n).collect();
+    let names: Vec<&str> = last.2.iter().map(|(n, _)| *n).collect();
     // At most six rows, spread over the run.
     let pick: Vec<usize> = if h.len() <= 6 {
         (0..h.len()).collect()
