@@ -24,7 +24,8 @@
 #   MERGE="results/a/fig2.csv results/b/fig2.csv" OUT=results/all scripts/fig2.sh
 #                                    # tables over earlier sweeps (with POINTS: and new runs)
 #   JOBS=2 RANKS=1                   # runs at a time and ranks per run (the defaults)
-#   DT=0.0025 TABLE2=ref.csv         # another dt, with mu and R_SE measured at it
+#   DT=0.0025 TABLE2=ref.csv         # another dt, with mu and R_SE measured at it (the
+#                                    # table's dt must match: mu and D depend on it)
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 quick=0
@@ -46,8 +47,15 @@ table2="${TABLE2:-results/table2/table2.csv}"
 mkdir -p "$out/runs"
 n_free=3000
 
-reference() { # fluid -> "mu mu_err r_se r_se_err source"
+reference() { # fluid dt -> "mu mu_err r_se r_se_err source"
     if [ -f "$table2" ] && awk -F, -v f="$1" '$1 == f && $4 != "nan" { found = 1 } END { exit !found }' "$table2"; then
+        # mu and D depend on dt (Lowe-Andersen): a reference from another dt is another fluid.
+        local at
+        at="$(awk -F, -v f="$1" '$1 == f { print $3; exit }' "$table2")"
+        if ! awk -v a="$at" -v b="$2" 'BEGIN { exit !(a == b) }'; then
+            echo "fig2.sh: $table2 has fluid $1 at dt = $at, the runs use dt = $2; rerun it (FLUIDS=$1 DT=$2 scripts/table2.sh) or pass TABLE2" >&2
+            exit 2
+        fi
         awk -F, -v f="$1" '$1 == f { print $4, $5, $10, $11, "table2.sh"; exit }' "$table2"
     else
         awk -v f="$1" 'BEGIN { split("4.291 20.96 34.81 40.61 64.48 0.848 1.622", mu, " ");
@@ -74,8 +82,9 @@ tags=()
 for p in $points; do
     IFS=: read -r n re eps <<< "$p"
     case " $fluids " in *" $n "*) ;; *) continue ;; esac
-    read -r mu mue rse rsee src < <(reference "$n")
     dt="${DT:-$(key "inputs/fluids/fluid$n-diffusion.toml" dt)}"
+    reference "$n" "$dt" > "$out/runs/reference" || exit 2
+    read -r mu mue rse rsee src < "$out/runs/reference"
     # U_inf for the target Re; the Stokes force at it; the Hasimoto U to start from (Eq. 10);
     # tau, the equilibration and the run length for eps.
     read -r f u0 eq steps tau t_pred < <(awk -v re="$re" -v eps="$eps" -v mu="$mu" -v r="$rse" \

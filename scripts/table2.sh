@@ -8,6 +8,10 @@
 #   scripts/table2.sh --checks "5 6"     # also halve g and halve dt for these fluids
 #   FLUIDS="6 7" RANKS=1 OUT=results/t2 scripts/table2.sh
 #   REUSE=1 scripts/table2.sh --checks "1 5"   # keep finished runs, add the checks
+#   DT=0.00125 FLUIDS=5 OUT=results/f5-dt scripts/table2.sh
+#                                        # another dt, the same simulated times (steps and
+#                                        # equilibration scaled); fig2.sh takes the table
+#                                        # as TABLE2 with the same DT
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 quick=0
@@ -20,6 +24,10 @@ while [ $# -gt 0 ]; do
     esac
     shift
 done
+if [ -n "${DT:-}" ] && [ -n "$checks" ]; then
+    echo "table2.sh: --checks halves the scenes' own dt; run it without DT" >&2
+    exit 2
+fi
 bash scripts/setup.sh
 . scripts/mpi-env.sh
 ranks="${RANKS:-2}"
@@ -71,15 +79,28 @@ echo "fluid,thermostat,dt,mu,mu_err,mu_paper,D,D_err,D_paper,R_SE,R_SE_err,Sc,Sc
     echo "| fluid | thermostat | dt | mu | paper | dev | D | paper | dev | R_SE | paper | Sc | paper | wall (mu + D) |"
     echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 } > "$md"
+# DT: every run at that dt, over the scene's simulated time (quick mode keeps its steps).
+at_dt() { # scene -> --set arguments for DT (none without it)
+    [ -n "${DT:-}" ] || return 0
+    printf '%s\n' --set "run.dt=$DT"
+    [ "$quick" = 1 ] && return 0
+    local k
+    for k in steps equilibrate; do
+        printf '%s\n' --set "run.$k=$(awk -v n="$(key "$1" "$k")" -v a="$(key "$1" dt)" -v b="$DT" \
+            'BEGIN { printf "%d", n * a / b + 0.5 }')"
+    done
+}
 for n in $fluids; do
     v="inputs/fluids/fluid$n-viscosity.toml"
     d="inputs/fluids/fluid$n-diffusion.toml"
-    run "$v" "fluid$n-viscosity"
-    run "$d" "fluid$n-diffusion"
+    mapfile -t vdt < <(at_dt "$v")
+    mapfile -t ddt < <(at_dt "$d")
+    run "$v" "fluid$n-viscosity" "${vdt[@]}"
+    run "$d" "fluid$n-diffusion" "${ddt[@]}"
     read -r mu mue < <(value "$out/runs/fluid$n-viscosity.log" viscosity)
     read -r dd de < <(value "$out/runs/fluid$n-diffusion.log" diffusion)
     th="$(sed -nE 's/^kind = "(dpd|lowe-andersen)".*/\1/p' "$v")"
-    dt="$(key "$v" dt)"
+    dt="${DT:-$(key "$v" dt)}"
     awk -v n="$n" -v th="$th" -v dt="$dt" -v mu="$mu" -v mue="$mue" -v d="$dd" -v de="$de" \
         -v pm="$(paper "$n" mu)" -v pd="$(paper "$n" D)" -v pr="$(paper "$n" R)" -v ps="$(paper "$n" Sc)" \
         -v wm="$(wall "$out/runs/fluid$n-viscosity.log")" -v wd="$(wall "$out/runs/fluid$n-diffusion.log")" \

@@ -39,6 +39,20 @@ short "fig2.sh --quick" env OUT="$scripts_dir/fig2" POINTS="2:0.02:0.05 6:0.5:0.
     TABLE2="$scripts_dir/table2/table2.csv" bash scripts/fig2.sh --quick
 short "fig2.sh MERGE" env OUT="$scripts_dir/fig2-merged" MERGE="$scripts_dir/fig2/fig2.csv" NO_PLOTS=1 \
     bash scripts/fig2.sh --quick
+# Another dt: table2.sh runs the scene at DT, and fig2.sh takes that table at the same DT but
+# refuses one made at another dt (mu and D of a Lowe-Andersen fluid depend on it).
+short "table2.sh and fig2.sh at DT" bash -c '
+    set -e
+    env OUT="$1/table2-dt" FLUIDS=6 DT=0.005 bash scripts/table2.sh --quick
+    grep -q "^6,dpd,0.005," "$1/table2-dt/table2.csv"
+    env OUT="$1/fig2-dt" POINTS=6:0.5:0.05 NO_PLOTS=1 DT=0.005 TABLE2="$1/table2-dt/table2.csv" \
+        bash scripts/fig2.sh --quick
+    grep -q "^dt = 0.005$" "$1/fig2-dt/runs/fluid6-re0.5.toml"
+    rc=0
+    env OUT="$1/fig2-wrong-dt" POINTS=6:0.5:0.05 NO_PLOTS=1 DT=0.005 TABLE2="$1/table2/table2.csv" \
+        bash scripts/fig2.sh --quick 2> "$1/wrong-dt.err" || rc=$?
+    [ "$rc" = 2 ] && grep -q "has fluid 6 at dt = 0.01, the runs use dt = 0.005" "$1/wrong-dt.err"
+' _ "$scripts_dir"
 passed="$(awk '/^test result:/ { for (i = 1; i <= NF; i++) if ($i ~ /^passed;?$/) s += $(i-1) } END { print s + 0 }' "$log")"
 failed="$(awk '/^test result:/ { for (i = 1; i <= NF; i++) if ($i ~ /^failed;?$/) s += $(i-1) } END { print s + 0 }' "$log")"
 echo "tests: $passed passed, $failed failed"
