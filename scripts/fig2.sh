@@ -15,7 +15,7 @@
 #
 # Writes OUT/fig2.csv, OUT/fig2.md and OUT/table3.md, and draws OUT/fig2.png and
 # OUT/fig2-pe.png (Cs against Pe) when the plotting environment can be set up.
-#   scripts/fig2.sh                  # full sweep (about 75 min on 2 cores)
+#   scripts/fig2.sh                  # full sweep (about 105 min on 2 cores, estimated)
 #   scripts/fig2.sh --quick          # 400 steps per run: checks the pipeline
 #   FLUIDS="2 6" OUT=results/f2 scripts/fig2.sh      (NO_PLOTS=1: skip the PNG)
 #   POINTS="5:0.004:0.02 7:0.3:0.05" scripts/fig2.sh  # fluid:Re:eps, instead of the defaults
