@@ -53,6 +53,15 @@ short "table2.sh and fig2.sh at DT" bash -c '
         bash scripts/fig2.sh --quick 2> "$1/wrong-dt.err" || rc=$?
     [ "$rc" = 2 ] && grep -q "has fluid 6 at dt = 0.01, the runs use dt = 0.005" "$1/wrong-dt.err"
 ' _ "$scripts_dir"
+# fig2_reference.py with a row's own reference gives that row back (to the log's rounding).
+short "fig2_reference.py" bash -c '
+    set -e
+    in="$1/fig2/fig2.csv"
+    read -r mu mue r re < <(awk -F, "\$1 == 2 { print \$18, \$19, \$16, \$17; exit }" "$in")
+    python3 scripts/fig2_reference.py "$in" "$1/reref.csv" 2 "$mu" "$mue" "$r" "$re"
+    paste -d, <(awk -F, "\$1 == 2 { print \$6 }" "$in") <(awk -F, "\$1 == 2 { print \$6 }" "$1/reref.csv") |
+        awk -F, "{ d = \$1 - \$2; if (d < 0) d = -d; if (d > 1e-3 * \$1) bad = 1 } END { exit bad }"
+' _ "$scripts_dir"
 passed="$(awk '/^test result:/ { for (i = 1; i <= NF; i++) if ($i ~ /^passed;?$/) s += $(i-1) } END { print s + 0 }' "$log")"
 failed="$(awk '/^test result:/ { for (i = 1; i <= NF; i++) if ($i ~ /^failed;?$/) s += $(i-1) } END { print s + 0 }' "$log")"
 echo "tests: $passed passed, $failed failed"
