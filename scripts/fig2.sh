@@ -48,15 +48,17 @@ mkdir -p "$out/runs"
 n_free=3000
 
 reference() { # fluid dt -> "mu mu_err r_se r_se_err source"
-    if [ -f "$table2" ] && awk -F, -v f="$1" '$1 == f && $4 != "nan" { found = 1 } END { exit !found }' "$table2"; then
+    local row=""
+    [ -f "$table2" ] && row="$(awk -F, -v f="$1" '$1 == f && $4 != "nan" { print $3, $4, $5, $10, $11; exit }' "$table2")"
+    if [ -n "$row" ]; then
+        local at mu mue r re
+        read -r at mu mue r re <<< "$row"
         # mu and D depend on dt (Lowe-Andersen): a reference from another dt is another fluid.
-        local at
-        at="$(awk -F, -v f="$1" '$1 == f { print $3; exit }' "$table2")"
         if ! awk -v a="$at" -v b="$2" 'BEGIN { exit !(a == b) }'; then
             echo "fig2.sh: $table2 has fluid $1 at dt = $at, the runs use dt = $2; rerun it (FLUIDS=$1 DT=$2 scripts/table2.sh) or pass TABLE2" >&2
-            exit 2
+            return 2
         fi
-        awk -F, -v f="$1" '$1 == f { print $4, $5, $10, $11, "table2.sh"; exit }' "$table2"
+        echo "$mu $mue $r $re table2.sh"
     else
         awk -v f="$1" 'BEGIN { split("4.291 20.96 34.81 40.61 64.48 0.848 1.622", mu, " ");
             split("0.203 0.213 0.206 0.214 0.206 0.209 0.215", r, " ");
@@ -83,8 +85,8 @@ for p in $points; do
     IFS=: read -r n re eps <<< "$p"
     case " $fluids " in *" $n "*) ;; *) continue ;; esac
     dt="${DT:-$(key "inputs/fluids/fluid$n-diffusion.toml" dt)}"
-    reference "$n" "$dt" > "$out/runs/reference" || exit 2
-    read -r mu mue rse rsee src < "$out/runs/reference"
+    ref="$(reference "$n" "$dt")" || exit 2
+    read -r mu mue rse rsee src <<< "$ref"
     # U_inf for the target Re; the Stokes force at it; the Hasimoto U to start from (Eq. 10);
     # tau, the equilibration and the run length for eps.
     read -r f u0 eq steps tau t_pred < <(awk -v re="$re" -v eps="$eps" -v mu="$mu" -v r="$rse" \
@@ -198,10 +200,12 @@ for tag in "${tags[@]}"; do
     echo "fluid $n, Re $re: Re = $rem +- $reme, Cs = $cs +- $cse, R_S = $rs +- $rse_m (R_SE $rse), sampled $st t, wall $w s, stopped by $stopped"
 done
 
-# Rows of earlier sweeps; files older than r_se_inf and pe lack them, and they follow from
-# the other columns as above.
+# Rows of earlier sweeps. Files older than r_se_inf and pe lack those, and rows rewritten by
+# fig2_reference.py lack all four derived columns; they follow from the others as above.
 for m in ${MERGE:-}; do
-    awk -F, -v OFS=, 'NR > 1 { pi = 3.141592653589793
+    awk -F, -v OFS=, -v nf="$n_free" 'NR > 1 { pi = 3.141592653589793
+        if (NF < 26) { F = $20 * nf; u2 = $10 + 2.8373 * F / (6 * pi * $18 * 10)
+            $26 = sprintf("%.5g", F / (pi * $18 * $16 * u2)); $27 = sprintf("%.5g", F / (6 * pi * $18 * u2)) }
         if (NF < 28) $28 = sprintf("%.5g", $16 / (1 + 2.8373 * $16 / 10))
         if (NF < 29) $29 = sprintf("%.4g", $4 * 6 * pi * $18 * $18 * $16 / 3)
         print }' "$m" >> "$csv"

@@ -7,9 +7,9 @@ From each row's streaming velocity U and total body force F = N_free f (Pan et a
   U_inf = U + 1.7601 F / (6 pi mu L)         (Eq. 10)
   Cs    = F / (pi mu R_SE U_inf)
   R_S   = F / (6 pi mu U_inf)                (Eq. 7b)
-  Re    = 2 U_inf rho R_SE / mu              (Eq. 12), Pe = Re Sc with Sc = 6 pi mu^2 R_SE / rho
-and the columns fig2.sh derives from them (2.8373 R/L variants, R_SE at L -> inf). Errors
-scale with U's, as in the runs' own output.
+  Re    = 2 U_inf rho R_SE / mu              (Eq. 12)
+Errors scale with U's, as in the runs' own output. The rewritten rows end before the columns
+fig2.sh derives (2.8373 R/L variants, R_SE at L -> inf, Pe); its MERGE fills them in.
 
     scripts/fig2_reference.py IN.csv OUT.csv FLUID MU MU_ERR R_SE R_SE_ERR
 OUT.csv can go to fig2.sh as MERGE.
@@ -18,14 +18,13 @@ import csv
 import math
 import sys
 
-L, N_FREE, RHO = 10.0, 3000, 3.0
+L, N_FREE, RHO = 10.0, 3000, 3.0  # as in fig2.sh
 
 
 def rereference(row, ix, mu, mu_err, r_se, r_se_err):
     u, u_err = float(row[ix["u"]]), float(row[ix["u_err"]])
     f = float(row[ix["body_force"]]) * N_FREE
     u_inf = u + 1.7601 * f / (6 * math.pi * mu * L)
-    u_2837 = u + 2.8373 * f / (6 * math.pi * mu * L)
     rel = u_err / u_inf
     cs = f / (math.pi * mu * r_se * u_inf)
     r_s = f / (6 * math.pi * mu * u_inf)
@@ -38,16 +37,13 @@ def rereference(row, ix, mu, mu_err, r_se, r_se_err):
         "stokes_radius": "%.5g" % r_s, "stokes_radius_err": "%.5g" % (r_s * rel),
         "r_se": "%.6g" % r_se, "r_se_err": "%.6g" % r_se_err,
         "mu": "%.6g" % mu, "mu_err": "%.4g" % mu_err, "reference": "rereferenced",
-        "cs_2837": "%.5g" % (f / (math.pi * mu * r_se * u_2837)),
-        "stokes_radius_2837": "%.5g" % (f / (6 * math.pi * mu * u_2837)),
-        "r_se_inf": "%.5g" % (r_se / (1 + 2.8373 * r_se / L)),
-        "pe": "%.4g" % (re * 6 * math.pi * mu * mu * r_se / RHO),
     }
     if re > 0.1:  # the paper's Fig. 2 drops Eq. 10 there, as fig2.sh does
         values["cs_fig2"] = "%.5g" % (cs * u_inf / u)
         values["cs_fig2_err"] = "%.3g" % (cs * u_inf / u * rel)
     for k, v in values.items():
         row[ix[k]] = v
+    del row[ix["cs_2837"]:]
 
 
 def main():

@@ -582,19 +582,18 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
         ))?;
         io(out.flush())?;
     }
+    let stopped_by = if target_met {
+        "target_error"
+    } else if interrupted {
+        "signal"
+    } else {
+        "run.steps"
+    };
     if let (Some(rel), Some(out)) = (target, &out) {
         io(out.file.set_attr_f64("/parameters", "target_error", rel))?;
-        io(out.file.set_attr_str(
-            "/parameters",
-            "stopped_by",
-            if target_met {
-                "target_error"
-            } else if interrupted {
-                "signal"
-            } else {
-                "run.steps"
-            },
-        ))?;
+        io(out
+            .file
+            .set_attr_str("/parameters", "stopped_by", stopped_by))?;
     }
     if let (Some(rel), true) = (target, t.rank() == 0) {
         let (_, worst) = target_state(&observer, rel);
@@ -610,15 +609,14 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
                     engine.step,
                     names.join(", ")
                 )
-            } else if interrupted {
-                format!(
-                    "target error {rel:e} not reached: interrupted at step {} ({worst}; targeted: {})",
-                    engine.step,
-                    names.join(", ")
-                )
             } else {
+                let why = if interrupted {
+                    format!("interrupted at step {}", engine.step)
+                } else {
+                    format!("run.steps = {total_steps} ran out first")
+                };
                 format!(
-                    "target error {rel:e} not reached: run.steps = {total_steps} ran out first ({worst}; targeted: {})",
+                    "target error {rel:e} not reached: {why} ({worst}; targeted: {})",
                     names.join(", ")
                 )
             }
