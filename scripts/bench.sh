@@ -33,10 +33,14 @@ for k in $(seq 1 "$repeat"); do
     for scene in bench bench-la; do
         for n in 1 2; do
             steal_start
-            line="$(mpirun -n "$n" target/release/dpd-par "inputs/$scene.toml" --steps "$steps" --output "$tmp/$scene$n.h5" 2>/dev/null | grep '^performance:')"
+            mpirun -n "$n" target/release/dpd-par "inputs/$scene.toml" --steps "$steps" --output "$tmp/$scene$n.h5" 2>/dev/null > "$tmp/run.out"
+            line="$(grep '^performance:' "$tmp/run.out")"
             r="$(echo "$line" | sed -E 's/.*: ([0-9.e+]+) particle-steps\/s.*/\1/')"
             echo "$scene, ranks $n, run $k: $line; $(steal_end "$n")"
-            rate[$scene$n]="$(awk -v a="${rate[$scene$n]:-0}" -v b="$r" 'BEGIN { print (b > a) ? b : a }')"
+            if awk -v a="${rate[$scene$n]:-0}" -v b="$r" 'BEGIN { exit !(b > a) }'; then
+                rate[$scene$n]="$r"
+                cp "$tmp/run.out" "$tmp/$scene$n.best"
+            fi
         done
     done
 done
@@ -45,16 +49,33 @@ done
 pair=0
 for k in $(seq 1 "$repeat"); do
     steal_start
-    target/release/dpd-par inputs/bench.toml --steps "$steps" --output "$tmp/pa.h5" 2>/dev/null | grep '^performance:' > "$tmp/pa" &
-    target/release/dpd-par inputs/bench.toml --steps "$steps" --output "$tmp/pb.h5" 2>/dev/null | grep '^performance:' > "$tmp/pb"
+    target/release/dpd-par inputs/bench.toml --steps "$steps" --output "$tmp/pa.h5" 2>/dev/null > "$tmp/pa" &
+    target/release/dpd-par inputs/bench.toml --steps "$steps" --output "$tmp/pb.h5" 2>/dev/null > "$tmp/pb"
     wait
-    r="$(cat "$tmp/pa" "$tmp/pb" | sed -E 's/.*: ([0-9.e+]+) particle-steps\/s.*/\1/' | awk '{ s += $1 } END { print s }')"
+    r="$(grep -h '^performance:' "$tmp/pa" "$tmp/pb" | sed -E 's/.*: ([0-9.e+]+) particle-steps\/s.*/\1/' | awk '{ s += $1 } END { print s }')"
     echo "bench, two independent 1-rank runs at once, run $k: $r particle-steps/s together; $(steal_end 2)"
-    pair="$(awk -v a="$pair" -v b="$r" 'BEGIN { print (b > a) ? b : a }')"
+    if awk -v a="$pair" -v b="$r" 'BEGIN { exit !(b > a) }'; then
+        pair="$r"
+        cat "$tmp/pa" "$tmp/pb" > "$tmp/pair.best"
+    fi
 done
 awk -v p="$pair" -v r1="${rate[bench1]}" -v r2="${rate[bench2]}" 'BEGIN {
     printf "two independent 1-rank DPD runs at once: %.2f M particle-steps/s together, %.0f %% of twice one alone (the ceiling for the 2-rank efficiency on this machine; 2 ranks reach %.0f %% of it)\n",
         p/1e6, 100*p/(2*r1), 100*r2/p }'
+# Where the 2-rank DPD step's time goes, from the best runs' section means ("time by
+# section", seconds over the loop): a rank's half of the 1-rank step, slowed by sharing the
+# hardware as much as the two independent runs were; the compute beyond that (ghost pairs,
+# which owner-computes evaluates on both ranks, and the ghosts' cells and lists); and the
+# communication with its waits beyond the 1-rank run's own periodic copies.
+budget() { awk '/^time by section/ { on = 1; next } on && NF == 6 && $6 == "%" { if ($1 == "comm") c += $3; else w += $3 }
+    END { print w, c }' "$1"; }
+read -r w1 c1 < <(budget "$tmp/bench1.best")
+read -r w2 c2 < <(budget "$tmp/bench2.best")
+read -r wp cp < <(budget "$tmp/pair.best")
+awk -v w1="$w1" -v c1="$c1" -v w2="$w2" -v c2="$c2" -v wp="$wp" -v cp="$cp" 'BEGIN {
+    t1 = w1 + c1; h = (wp + cp) / (2 * t1); t2 = w2 + c2; half = t1 / 2
+    printf "2-rank DPD step against half a 1-rank step (%.3f s): hardware sharing %+.1f %%, compute beyond half (ghost pairs and lists; the cores also differ from run to run) %+.1f %%, communication and waits %+.1f %% (2-rank loop %.3f s, efficiency %.0f %%)\n",
+        half, 100 * (h - 1), 100 * (w2 - w1 * h / 2) / half, 100 * (c2 - c1 * h / 2) / half, t2, 100 * half / t2 }'
 # The ceiling for any synchronous code: fixed arithmetic of about a 2-rank DPD step (no
 # memory traffic, no imbalance), two max-reductions a step, on 1 rank and on 2.
 cargo build --release --quiet --example sync_ceiling

@@ -229,19 +229,25 @@ sorted="$(tail -n +2 "$csv" | sort -t, -k1,1n -k2,2g)"
             $1, $4, $5, $29, $6, $7, $8, $9, $26, $26 * $16 / $28, o, $14, $15, $14 / $16, $15 / $16, $21, $22, $24, $23 }' "$csv"
 } > "$out/fig2.md"
 # Table III: R_S against R_SE over the runs below each Re bound (weighted by the run's own
-# error). The reference error (mu's on R_S, R_SE's own) is common to a fluid's runs, so it is
-# averaged, not divided down, and added in quadrature.
+# error). R_S/R_SE = F D/(kBT U_inf): mu cancels but for Eq. 10's Hasimoto term, which passes
+# on 1.76 R_S/L (4 %) of mu's relative error, so the reference enters through D alone, whose
+# relative error is R_SE's without mu's. It is common to a fluid's runs, so it is averaged
+# over them, not divided down; the fluids' references are independent measurements, so their
+# parts add in quadrature, weighted by the fluid's share of the bin.
+refd='function reld(   x) { x = ($17 / $16) ^ 2 - ($19 / $18) ^ 2; return (x > 0) ? sqrt(x) : 0 }'
 {
     echo "# Table III: Stokes radius R_S (Eq. 7b) against R_SE, runs with Re below each bound"
     echo
     echo "| Re range | runs | R_SE | R_S | difference | paper difference | difference with 2.837 R/L | both at L -> inf |"
     echo "|---|---|---|---|---|---|---|---|"
     for b in 1.0:4.8 0.1:1.9 0.01:1.5 0.005:0.97 0.002:0.0; do
-        awk -F, -v b="${b%%:*}" -v p="${b##*:}" 'NR > 1 && $4 < b && $15 > 0 {
+        awk -F, -v b="${b%%:*}" -v p="${b##*:}" "$refd"'
+            NR > 1 && $4 < b && $15 > 0 {
                 w = 1 / ($15 * $15); sw += w; s += w * $14; sr += w * $16; s2 += w * $27; si += w * $28;
-                sys += w * sqrt(($14 * $19 / $18) ^ 2 + $17 ^ 2); n++ }
+                ref[$1] += w * $14 * reld(); n++ }
             END { if (n == 0) { printf "| < %s | 0 | - | - | - | %s %% | - | - |\n", b, p; exit }
-                rs = s / sw; r = sr / sw; e = sqrt(1 / sw + (sys / sw) ^ 2);
+                rs = s / sw; r = sr / sw; v = 0; for (f in ref) v += (ref[f] / sw) ^ 2;
+                e = sqrt(1 / sw + v);
                 printf "| < %s | %d | %.4f | %.4f +- %.4f | %.1f +- %.1f %% | %s %% | %.1f %% | %.1f %% |\n",
                     b, n, r, rs, 1 / sqrt(sw), 100 * (r - rs) / r, 100 * e / r, p, 100 * (r - s2 / sw) / r,
                     100 * (si - s2) / si }' "$csv"
@@ -254,12 +260,14 @@ sorted="$(tail -n +2 "$csv" | sort -t, -k1,1n -k2,2g)"
     echo "| Pe range | runs | R_S / R_SE (Eq. 10, D at L = 10) | both at L -> inf |"
     echo "|---|---|---|---|"
     for b in 3 10 30 1e9; do
-        awk -F, -v b="$b" 'NR > 1 && $1 != 6 && $29 < b && $15 > 0 {
+        awk -F, -v b="$b" "$refd"'
+            NR > 1 && $1 != 6 && $29 < b && $15 > 0 {
                 w = 1 / ($15 * $15); sw += w; q += w * $14 / $16; qi += w * $27 / $28;
-                st += w / ($16 * $16); sys += w * sqrt(($19 / $18) ^ 2 + ($17 / $16) ^ 2); n++ }
+                st += w / ($16 * $16); ref[$1] += w * $14 / $16 * reld(); n++ }
             END { lab = (b > 1e8) ? "all" : "< " b
                 if (n == 0) { printf "| %s | 0 | - | - |\n", lab; exit }
-                r = q / sw; e = sqrt(st / (sw * sw) + (r * sys / sw) ^ 2);
+                r = q / sw; v = 0; for (f in ref) v += (ref[f] / sw) ^ 2;
+                e = sqrt(st / (sw * sw) + v);
                 printf "| %s | %d | %.3f +- %.3f | %.3f |\n", lab, n, r, e, qi / sw }' "$csv"
     done
 } > "$out/table3.md"

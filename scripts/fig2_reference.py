@@ -43,7 +43,8 @@ def rereference(row, ix, mu, mu_err, r_se, r_se_err):
         values["cs_fig2_err"] = "%.3g" % (cs * u_inf / u * rel)
     for k, v in values.items():
         row[ix[k]] = v
-    del row[ix["cs_2837"]:]
+    if "cs_2837" in ix:  # rows already without them (data/, or rewritten before) stay as they are
+        del row[ix["cs_2837"]:]
 
 
 def main():

@@ -54,8 +54,10 @@ run() { # scene tag [extra args] -> OUT/runs/tag.log (REUSE=1 keeps a finished o
         exit 1
     }
 }
-value() { # log name -> "mean stderr" (nan nan when absent)
-    awk -v k="$2" '$1 == k && $3 == "+-" { print $2, $4; found = 1; exit } END { if (!found) print "nan", "nan" }' "$1"
+value() { # run.h5 name -> "mean stderr" of /results/name, every digit (nan nan when absent)
+    h5dump -m %.17g -d "/results/$2" "$1" 2> /dev/null | awk '/ATTRIBUTE/ { a = $2 }
+        /\(0\):/ { if (a == "") m = $2; else if (a == "\"stderr\"") e = $2 }
+        END { if (m == "") print "nan", "nan"; else print m, e }'
 }
 wall() { sed -nE 's/^results .*wall ([0-9.]+) s.*/\1/p' "$1"; }
 paper() { # fluid column (mu D R_SE Sc) from reference values of Table II
@@ -97,8 +99,8 @@ for n in $fluids; do
     mapfile -t ddt < <(at_dt "$d")
     run "$v" "fluid$n-viscosity" "${vdt[@]}"
     run "$d" "fluid$n-diffusion" "${ddt[@]}"
-    read -r mu mue < <(value "$out/runs/fluid$n-viscosity.log" viscosity)
-    read -r dd de < <(value "$out/runs/fluid$n-diffusion.log" diffusion)
+    read -r mu mue < <(value "$out/runs/fluid$n-viscosity.h5" viscosity)
+    read -r dd de < <(value "$out/runs/fluid$n-diffusion.h5" diffusion)
     th="$(sed -nE 's/^kind = "(dpd|lowe-andersen)".*/\1/p' "$v")"
     dt="${DT:-$(key "$v" dt)}"
     awk -v n="$n" -v th="$th" -v dt="$dt" -v mu="$mu" -v mue="$mue" -v d="$dd" -v de="$de" \
@@ -143,13 +145,13 @@ if [ -n "$checks" ]; then
             run "$f" "fluid$n-$what-halfdt" "${extra[@]}"
         done
         for what in viscosity diffusion; do
-            read -r b be < <(value "$out/runs/fluid$n-$what.log" "$what")
+            read -r b be < <(value "$out/runs/fluid$n-$what.h5" "$what")
             if [ "$what" = viscosity ]; then
-                read -r hg hge < <(value "$out/runs/fluid$n-viscosity-halfg.log" viscosity)
+                read -r hg hge < <(value "$out/runs/fluid$n-viscosity-halfg.h5" viscosity)
             else
                 hg=nan hge=nan
             fi
-            read -r hd hde < <(value "$out/runs/fluid$n-$what-halfdt.log" "$what")
+            read -r hd hde < <(value "$out/runs/fluid$n-$what-halfdt.h5" "$what")
             awk -v n="$n" -v w="$what" -v b="$b" -v be="$be" -v hg="$hg" -v hge="$hge" -v hd="$hd" -v hde="$hde" 'BEGIN {
                 sg = (hg == "nan") ? "-" : sprintf("%.4g +- %.2g", hg, hge);
                 dg = (hg == "nan") ? "-" : sprintf("%+.1f sigma", (hg - b) / sqrt(be ^ 2 + hge ^ 2));

@@ -44,7 +44,7 @@ short "fig2.sh MERGE" env OUT="$scripts_dir/fig2-merged" MERGE="$scripts_dir/fig
 short "table2.sh and fig2.sh at DT" bash -c '
     set -e
     env OUT="$1/table2-dt" FLUIDS=6 DT=0.005 bash scripts/table2.sh --quick
-    grep -q "^6,dpd,0.005," "$1/table2-dt/table2.csv"
+    grep -Eq "^6,dpd,0.005,[0-9.e-]+,[0-9.e-]+,0.848,[0-9.e-]+,[0-9.e-]+," "$1/table2-dt/table2.csv"
     env OUT="$1/fig2-dt" POINTS=6:0.5:0.05 NO_PLOTS=1 DT=0.005 TABLE2="$1/table2-dt/table2.csv" \
         bash scripts/fig2.sh --quick
     grep -q "^dt = 0.005$" "$1/fig2-dt/runs/fluid6-re0.5.toml"
@@ -53,14 +53,39 @@ short "table2.sh and fig2.sh at DT" bash -c '
         bash scripts/fig2.sh --quick 2> "$1/wrong-dt.err" || rc=$?
     [ "$rc" = 2 ] && grep -q "has fluid 6 at dt = 0.01, the runs use dt = 0.005" "$1/wrong-dt.err"
 ' _ "$scripts_dir"
-# fig2_reference.py with a row's own reference gives that row back (to the log's rounding).
+# fig2_reference.py with a row's own reference gives that row back (to the log's rounding),
+# for a fresh fig2.sh CSV and for the archived rows of data/ (which lack the derived columns).
 short "fig2_reference.py" bash -c '
     set -e
-    in="$1/fig2/fig2.csv"
-    read -r mu mue r re < <(awk -F, "\$1 == 2 { print \$18, \$19, \$16, \$17; exit }" "$in")
-    python3 scripts/fig2_reference.py "$in" "$1/reref.csv" 2 "$mu" "$mue" "$r" "$re"
-    paste -d, <(awk -F, "\$1 == 2 { print \$6 }" "$in") <(awk -F, "\$1 == 2 { print \$6 }" "$1/reref.csv") |
-        awk -F, "{ d = \$1 - \$2; if (d < 0) d = -d; if (d > 1e-3 * \$1) bad = 1 } END { exit bad }"
+    same() { # CSV fluid
+        read -r mu mue r re < <(awk -F, -v f="$2" "\$1 == f { print \$18, \$19, \$16, \$17; exit }" "$1")
+        python3 scripts/fig2_reference.py "$1" "$d/reref.csv" "$2" "$mu" "$mue" "$r" "$re"
+        paste -d, <(awk -F, -v f="$2" "\$1 == f { print \$6 }" "$1") <(awk -F, -v f="$2" "\$1 == f { print \$6 }" "$d/reref.csv") |
+            awk -F, "{ d = \$1 - \$2; if (d < 0) d = -d; if (d > 1e-3 * \$1) bad = 1 } END { exit bad }"
+    }
+    d="$1"
+    same "$d/fig2/fig2.csv" 2
+    same data/fig2-v7d.csv 5
+' _ "$scripts_dir"
+# Table III's error (fig2.sh): two runs with R_S = R_SE = 0.2, each 1 % statistical error and
+# 1 % in R_SE. From two fluids the references' parts add in quadrature (1.0 %); from one
+# fluid they are one error (1.2 %); when R_SE's error is all mu's, which cancels in R_S/R_SE,
+# none is left (0.7 %). And the archived runs of data/ still tabulate.
+short "fig2.sh Table III errors" bash -c '
+    set -e
+    d="$1"
+    head -1 data/fig2-v7d.csv > "$d/head.csv"
+    row() { echo "$1,0.005,,0.005,0.0001,6,0.06,6,0.06,0.1,0.001,0.1,0.001,0.2,0.002,0.2,0.002,20,$2,0.002,40,1000,100,steps,synthetic"; }
+    check() { # name, expected % error of the Re < 0.01 row, the two rows
+        { cat "$d/head.csv"; echo "$3"; echo "$4"; } > "$d/$1.csv"
+        env OUT="$d/t3-$1" MERGE="$d/$1.csv" NO_PLOTS=1 bash scripts/fig2.sh > /dev/null
+        grep -q "^| < 0.01 | 2 | 0.2000 | 0.2000 +- 0.0014 | 0.0 +- $2 % |" "$d/t3-$1/table3.md"
+    }
+    check two 1.0 "$(row 2 0)" "$(row 5 0)"
+    check one 1.2 "$(row 2 0)" "$(row 2 0)"
+    check mu 0.7 "$(row 2 0.2)" "$(row 5 0.2)"
+    env OUT="$d/t3-archive" MERGE=data/fig2-v7d.csv NO_PLOTS=1 bash scripts/fig2.sh > /dev/null
+    grep -q "^| < 0.01 | 6 | " "$d/t3-archive/table3.md"
 ' _ "$scripts_dir"
 passed="$(awk '/^test result:/ { for (i = 1; i <= NF; i++) if ($i ~ /^passed;?$/) s += $(i-1) } END { print s + 0 }' "$log")"
 failed="$(awk '/^test result:/ { for (i = 1; i <= NF; i++) if ($i ~ /^failed;?$/) s += $(i-1) } END { print s + 0 }' "$log")"

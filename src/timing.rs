@@ -11,14 +11,15 @@ pub enum Section {
     Pair = 0,
     /// Sorting by cell, the cell and neighbour lists, the Lowe-Andersen list build.
     Neighbour,
-    /// Exchange, borders, forward and reverse, and the step's reductions, waits included:
-    /// time a rank spends waiting for a slower one shows up here.
+    /// Exchange, borders, forward and reverse, the step's reductions and the driver's status
+    /// reduction after it, waits included: time a rank spends waiting for a slower one shows
+    /// up here.
     Comm,
     /// Both halves of velocity-Verlet, wrapping, the finiteness check.
     Integrate,
     /// The Lowe-Andersen draws and sweeps.
     Thermostat,
-    /// Observables, output, checkpoints, status checks and progress.
+    /// Observables, output, checkpoints and progress.
     Other,
 }
 

@@ -428,7 +428,10 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
     while engine.step < total_steps {
         engine.step(t);
         let step = engine.step;
-        match check_status(t, &engine, &mut status, &stop, &mut io_err) {
+        let checked = check_status(t, &engine, &mut status, &stop, &mut io_err);
+        // The status reduction is where a rank waits for a slower one: comm, as in the step.
+        engine.timers.lap(Section::Comm);
+        match checked {
             Err(f @ Failure::Unstable(_)) => {
                 finish_unstable(t, &mut engine, &out, &mut rows, &mut gathered, dt)?;
                 return Err(f);
