@@ -192,6 +192,8 @@ def plot_history(f, src, args):
     ax.plot(w, ref[2] * np.sqrt(ref[1] / w), "k:", label=r"slope $-1/2$")
     ax.set_xscale("log")
     ax.set_yscale("log")
+    # Over less than a decade matplotlib labels the minor ticks too, and they overlap.
+    ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     ax.set_xlabel("wall-clock time (s)")
     ax.set_ylabel("relative error  stderr / |mean|")
     ax.legend()
