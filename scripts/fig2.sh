@@ -163,12 +163,6 @@ done
 
 # 3. Collect. cs_fig2 drops the Hasimoto correction above Re = 0.1, as the paper's Fig. 2.
 csv="$out/fig2.csv"
-# cs_2837 and stokes_radius_2837 use Hasimoto's coefficient for F/(6 pi mu L) itself:
-# 1.7601 c^(1/3) with c = (4 pi/3)(R/L)^3 is 2.8373 R/L, where Eq. 10 has 1.7601 R/L.
-# r_se_inf is R_SE from D extrapolated to an infinite box with the same constant (Yeh and
-# Hummer, J. Phys. Chem. B 108, 15873 (2004)): D_inf = D_L + 2.8373 kBT/(6 pi mu L_D), so
-# 1/R_SE_inf = 1/R_SE + 2.8373/L_D, with L_D = 10 the box of table2.sh's diffusion runs.
-# pe is the Peclet number of Eq. 13, Re Sc, with Sc = mu/(rho D) = 6 pi mu^2 R_SE/(rho kBT).
 echo "fluid,re_target,eps,re,re_err,cs,cs_err,cs_fig2,cs_fig2_err,u,u_err,u_inf,u_inf_err,stokes_radius,stokes_radius_err,r_se,r_se_err,mu,mu_err,body_force,tau,sampled_t,wall_s,stopped,reference,cs_2837,stokes_radius_2837,r_se_inf,pe" > "$csv"
 for tag in "${tags[@]}"; do
     read -r n re eps mue rsee tau src < "$out/runs/$tag.point"
@@ -190,27 +184,32 @@ for tag in "${tags[@]}"; do
     awk -v n="$n" -v ret="$re" -v eps="$eps" -v re="$rem" -v ree="$reme" -v cs="$cs" -v cse="$cse" \
         -v u="$u" -v ue="$ue" -v ui="$ui" -v uie="$uie" -v rs="$rs" -v rsem="$rse_m" -v rse="$rse" \
         -v rsee="$rsee" -v mu="$mu" -v mue="$mue" -v f="$f" -v tau="$tau" -v st="$st" -v w="$w" \
-        -v stopped="$stopped" -v src="$src" -v nf="$n_free" 'BEGIN {
+        -v stopped="$stopped" -v src="$src" 'BEGIN {
         c2 = cs; c2e = cse; if (re > 0.1) { c2 = cs * ui / u; c2e = cse * ui / u }
-        pi = 3.141592653589793; F = f * nf; u2 = u + 2.8373 * F / (6 * pi * mu * 10);
-        printf "%s,%s,%s,%s,%s,%s,%s,%.5g,%.3g,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%.5g,%.5g,%.5g,%.4g\n",
+        printf "%s,%s,%s,%s,%s,%s,%s,%.5g,%.3g,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s\n",
             n, ret, eps, re, ree, cs, cse, c2, c2e, u, ue, ui, uie, rs, rsem, rse, rsee, mu, mue,
-            f, tau, st, w, stopped, src, F / (pi * mu * rse * u2), F / (6 * pi * mu * u2),
-            rse / (1 + 2.8373 * rse / 10), re * 6 * pi * mu * mu * rse / 3 }' >> "$csv"
+            f, tau, st, w, stopped, src }' >> "$csv"
     echo "fluid $n, Re $re: Re = $rem +- $reme, Cs = $cs +- $cse, R_S = $rs +- $rse_m (R_SE $rse), sampled $st t, wall $w s, stopped by $stopped"
 done
 
-# Rows of earlier sweeps. Files older than r_se_inf and pe lack those, and rows rewritten by
-# fig2_reference.py lack all four derived columns; they follow from the others as above.
+# Rows of earlier sweeps, as they are.
 for m in ${MERGE:-}; do
-    awk -F, -v OFS=, -v nf="$n_free" 'NR > 1 { pi = 3.141592653589793
+    tail -n +2 "$m" >> "$csv"
+done
+# The derived columns, for the new rows and for merged ones that lack them (files older than
+# r_se_inf and pe; rows rewritten by fig2_reference.py):
+# cs_2837 and stokes_radius_2837 use Hasimoto's coefficient for F/(6 pi mu L) itself:
+# 1.7601 c^(1/3) with c = (4 pi/3)(R/L)^3 is 2.8373 R/L, where Eq. 10 has 1.7601 R/L.
+# r_se_inf is R_SE from D extrapolated to an infinite box with the same constant (Yeh and
+# Hummer, J. Phys. Chem. B 108, 15873 (2004)): D_inf = D_L + 2.8373 kBT/(6 pi mu L_D), so
+# 1/R_SE_inf = 1/R_SE + 2.8373/L_D, with L_D = 10 the box of table2.sh's diffusion runs.
+# pe is the Peclet number of Eq. 13, Re Sc, with Sc = mu/(rho D) = 6 pi mu^2 R_SE/(rho kBT).
+sorted="$(awk -F, -v OFS=, -v nf="$n_free" 'NR > 1 { pi = 3.141592653589793
         if (NF < 26) { F = $20 * nf; u2 = $10 + 2.8373 * F / (6 * pi * $18 * 10)
             $26 = sprintf("%.5g", F / (pi * $18 * $16 * u2)); $27 = sprintf("%.5g", F / (6 * pi * $18 * u2)) }
         if (NF < 28) $28 = sprintf("%.5g", $16 / (1 + 2.8373 * $16 / 10))
         if (NF < 29) $29 = sprintf("%.4g", $4 * 6 * pi * $18 * $18 * $16 / 3)
-        print }' "$m" >> "$csv"
-done
-sorted="$(tail -n +2 "$csv" | sort -t, -k1,1n -k2,2g)"
+        print }' "$csv" | sort -t, -k1,1n -k2,2g)"
 { head -1 "$csv"; echo "$sorted"; } > "$csv.tmp" && mv "$csv.tmp" "$csv"
 
 # Fig. 2 as a table, with Stokes 6 and Oseen 6 (1 + 3 Re / 16) beside each point.
