@@ -1,7 +1,9 @@
 //! The run's HDF5 file (rank 0 only). Layout:
 //! - `/parameters/input_toml`, `/parameters/resolved_toml`; attributes with run facts;
 //! - `/h5md` header and `/particles/all/{position,velocity,image,id,species}/{step,time,value}`
-//!   (H5MD 1.1; rows sorted by particle id; the final state always);
+//!   (H5MD 1.1; rows sorted by particle id; the final state always), with
+//!   `/particles/all/box/edges/{step,time,value}` beside them: H5MD allows a fixed `edges`
+//!   dataset, but MDAnalysis's reader wants the time-dependent form;
 //! - `/observables/<name>/{step,time,value}` time series;
 //! - `/results/<name>`: scalar with attributes `stderr`, `n_eff`, `wall_seconds`, `plateau`;
 //! - `/history/<name>/{step,time,value}`, value = [wall_seconds, sim_time, mean, stderr];
@@ -15,6 +17,8 @@ use std::path::Path;
 
 pub struct RunOutput {
     pub file: H5File,
+    /// Orthorhombic box edges, written with every snapshot.
+    edges: [f64; 3],
 }
 
 /// Particle state of the whole system on rank 0, sorted by id.
@@ -27,13 +31,21 @@ pub struct Snapshot {
 }
 
 impl RunOutput {
-    pub fn create(path: &Path, input_toml: &str, resolved_toml: &str) -> Result<Self, String> {
+    /// A new file for a box of `edges`, periodic in every direction.
+    pub fn create(
+        path: &Path,
+        input_toml: &str,
+        resolved_toml: &str,
+        edges: [f64; 3],
+    ) -> Result<Self, String> {
         let file = H5File::create(path)?;
         h5::write_h5md_header(&file, "dpd-par", env!("CARGO_PKG_VERSION"))?;
         file.write_string("/parameters/input_toml", input_toml)?;
         file.write_string("/parameters/resolved_toml", resolved_toml)?;
+        file.set_attr_i64("/particles/all/box", "dimension", 3)?;
+        file.set_attr_str("/particles/all/box", "boundary", "periodic")?;
         file.flush()?;
-        Ok(RunOutput { file })
+        Ok(RunOutput { file, edges })
     }
 
     pub fn series(
@@ -56,6 +68,8 @@ impl RunOutput {
     pub fn snapshot(&self, step: u64, time: f64, s: &Snapshot) -> Result<(), String> {
         let n = s.id.len();
         let (st, t) = (step as i64, time);
+        self.file
+            .append_row("/particles/all/box/edges", st, t, &self.edges, &[3])?;
         self.file
             .append_row("/particles/all/position", st, t, &s.x, &[n, 3])?;
         self.file

@@ -344,7 +344,7 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
     // ---- output file: rank 0 creates it, every rank learns whether that worked --------
     let out_path = PathBuf::from(&scene.output.file);
     let created = if t.rank() == 0 {
-        RunOutput::create(&out_path, &input_text, &resolved).map(Some)
+        RunOutput::create(&out_path, &input_text, &resolved, scene.box_length).map(Some)
     } else {
         Ok(None)
     };
@@ -377,10 +377,14 @@ pub fn run(t: &dyn Transport, o: &Options, stop_flag: Arc<AtomicBool>) -> Result
         ))?;
         w(f.set_attr_i64("/parameters", "start_step", start_step as i64))?;
         w(f.set_attr_str("/parameters", "pair_force", &engine.describe_pair()))?;
-        // H5MD box: orthorhombic, periodic in every direction.
-        w(f.write_f64("/particles/all/box/edges", &scene.box_length, &[3]))?;
-        w(f.set_attr_i64("/particles/all/box", "dimension", 3))?;
-        w(f.set_attr_str("/particles/all/box", "boundary", "periodic"))?;
+        // The analysis scripts take Eq. 10's coefficient from here, not a copy of their own.
+        if observer.spec.stokes.is_some() {
+            w(f.set_attr_f64(
+                "/parameters",
+                "hasimoto_coefficient",
+                crate::observe::stokes::HASIMOTO,
+            ))?;
+        }
     }
 
     match &restart {
