@@ -1,49 +1,38 @@
-//! Checkpoints: the full state needed to continue bit for bit — per particle id, species,
-//! body, x, v, f (the integrator's f(t)), image counts, x at the last rebuild (the
-//! Lowe-Andersen order comes from that build) and the MSD payload; the step; the observable
-//! accumulators. Written by rank 0 to `<path>.tmp`, then renamed, so a crash
+//! Checkpoints: the full state needed to continue bit for bit: per particle the checkpointed
+//! fields of `particles::record` (named in `/checkpoint/particles@fields`), the step, the
+//! observable accumulators. Written by rank 0 to `<path>.tmp`, then renamed, so a crash
 //! mid-write never leaves a half checkpoint under the real name.
 
 use crate::output::h5::H5File;
+use crate::particles::record::{self, Layout, Use};
 use crate::particles::Particles;
 use std::path::Path;
 
-/// Words per particle before the extra payload.
-pub const FIXED_WORDS: usize = 18;
 const FORMAT: i64 = 2;
 
-/// Appends this rank's owned particles as rows; `x_built[i]` is particle i's position at
-/// the last rebuild.
+/// The checkpoint's particle rows for a payload of `extra_stride` words.
+pub fn layout(extra_stride: usize) -> Layout {
+    Layout::new(Use::Checkpoint, extra_stride)
+}
+
+/// Appends this rank's owned particles as checkpoint rows; `x_built[i]` is particle i's
+/// position at the last rebuild.
 pub fn pack_local(p: &Particles, x_built: &[[f64; 3]], out: &mut Vec<f64>) {
     assert_eq!(
         x_built.len(),
         p.n_local,
         "one build position per owned particle"
     );
+    let l = layout(p.extra_stride);
     out.clear();
-    let st = p.extra_stride;
     for (i, xb) in x_built.iter().enumerate() {
-        out.push(p.id[i] as f64);
-        out.push(p.species[i] as f64);
-        out.push(p.body[i] as f64);
-        out.extend_from_slice(&p.x[i]);
-        out.extend_from_slice(&p.v[i]);
-        out.extend_from_slice(&p.f[i]);
-        out.extend(p.image[i].iter().map(|&k| k as f64));
-        out.extend_from_slice(xb);
-        out.extend_from_slice(&p.extra[i * st..(i + 1) * st]);
+        l.pack(p, i, Some(xb), out);
     }
 }
 
 /// Rows reordered by particle id (the first word).
 pub fn sort_rows(rows: &[f64], width: usize) -> Vec<f64> {
-    let mut idx: Vec<usize> = (0..rows.len() / width).collect();
-    idx.sort_by_key(|&i| rows[i * width] as u64);
-    let mut out = Vec::with_capacity(rows.len());
-    for i in idx {
-        out.extend_from_slice(&rows[i * width..(i + 1) * width]);
-    }
-    out
+    record::sort_by_id(rows, width)
 }
 
 pub struct Loaded {
@@ -78,6 +67,8 @@ pub fn write(
         f.write_f64("/checkpoint/observer", observer, &[observer.len()])?;
         f.set_attr_i64("/checkpoint", "step", step as i64)?;
         f.set_attr_i64("/checkpoint", "format", FORMAT)?;
+        let fields = layout(width.saturating_sub(layout(0).width)).describe();
+        f.set_attr_str("/checkpoint/particles", "fields", &fields)?;
         f.set_attr_i64("/checkpoint", "n_ranks", n_ranks as i64)?;
         f.set_attr_f64("/checkpoint", "wall_seconds", wall_seconds)?;
         f.flush()?;
@@ -105,7 +96,7 @@ pub fn read(path: &Path) -> Result<Loaded, String> {
         ));
     }
     let (rows, shape) = f.read_f64("/checkpoint/particles")?;
-    if shape.len() != 2 || shape[1] < FIXED_WORDS {
+    if shape.len() != 2 || shape[1] < layout(0).width {
         return Err(bad("particle table has the wrong shape"));
     }
     let (observer, _) = f.read_f64("/checkpoint/observer")?;
@@ -140,12 +131,13 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("dpd-par-ckpt-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("c.h5");
-        let rows: Vec<f64> = (0..2 * FIXED_WORDS).map(|k| k as f64).collect();
-        write(&path, 7, 1.5, 2, &rows, FIXED_WORDS, &[0.25], "[run]").unwrap();
+        let w = layout(0).width;
+        let rows: Vec<f64> = (0..2 * w).map(|k| k as f64).collect();
+        write(&path, 7, 1.5, 2, &rows, w, &[0.25], "[run]").unwrap();
         let l = read(&path).unwrap();
         assert_eq!(
             (l.step, l.width, l.rows, l.observer),
-            (7, FIXED_WORDS, rows, vec![0.25])
+            (7, w, rows, vec![0.25])
         );
 
         let old = dir.join("old.h5");

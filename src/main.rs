@@ -42,6 +42,12 @@ struct Cli {
 
 fn main() {
     let cli = Cli::parse();
+    // A closed pipe ends the process quietly, as for any Unix tool (`dpd-par --check | head`),
+    // instead of a panic in println!.
+    // SAFETY: called before any thread exists; SIG_DFL is a valid disposition.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     std::panic::set_hook(Box::new(|info| {
         eprintln!("internal error (please report): {info}");
         std::process::exit(70);

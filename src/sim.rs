@@ -1,40 +1,54 @@
 //! The engine: particles of one rank, its halo, and the step.
 //!
 //! # Step order (the one place it is written down)
-//! Each call of [`Engine::step`] advances t -> t + dt:
+//! Each call of [`Engine::step`] advances t -> t + dt. Items marked *(to come)* name where
+//! the features of later issues go; nothing runs there yet.
 //! 1. **integrate, first half**: x += dt v + dt^2/2 f/m; v~ = v + lambda dt f/m; v += dt/2 f/m;
+//!    *(to come)* **walls**: particles that crossed a wall in this move are reflected
+//!    (bounce-back or specular) at the crossing point, and the momentum they give the wall is
+//!    its drag;
 //! 2. **wrap** positions into the box, counting images;
 //! 3. **decide** (one max-reduction) whether any particle moved more than skin/2 since the
 //!    neighbour list was built; if so, **rebuild**:
 //!    a. **exchange**: particles whose column belongs to a neighbour migrate;
 //!    b. **sort** owned particles by cell (contiguous cells, contiguous halo columns);
-//!    c. **borders**: first/last owned column -> neighbours' ghosts (id, species, x);
+//!    c. **borders**: first/last owned column -> neighbours' ghosts (id, species, body, x);
 //!    d. **forward** v~ to the ghosts (only when the pair force needs velocities);
 //!    e. cell list and half neighbour list within rc + skin; with Lowe-Andersen instead the
 //!    thermostat's list: the copies of the cell columns this rank sweeps, put in their cells
 //!    now, and their pairs within rc + skin in the sweep order (each pair on one rank only);
 //!
 //!    otherwise **forward** x (and v~) to the existing ghosts;
-//! 4. **forces**: neighbour-list pair loop (owner-computes, fixed point) + body forces;
-//!    with Lowe-Andersen instead: the thermostat's listed pairs within rc now, in the sweep
-//!    order; their conservative forces in fixed point, the ghost rows **reverse**-summed to
-//!    their owners;
+//! 4. **forces**, each summed in fixed point:
+//!    a. pairs: neighbour-list pair loop (owner-computes); with Lowe-Andersen instead the
+//!    thermostat's listed pairs within rc now, in the sweep order, their conservative forces,
+//!    the ghost rows **reverse**-summed to their owners;
+//!    b. *(to come)* **bonded** forces (bonds, angles): each term computed once, on the rank
+//!    that owns its first atom, ghost rows reverse-summed;
+//!    c. **external** forces: the species' body forces and the reverse-Poiseuille field;
+//!    *(to come)* the **wall** forces (FBC/EBC) here as well;
 //! 5. **integrate, second half**: v += dt/2 f/m;
 //! 6. **Lowe-Andersen** (only when it is the thermostat), on the pairs of step 4: forward v
 //!    to the ghosts, the exchanges of the four colours with even x-corner, **reverse**
 //!    changed ghost velocities to their owners, forward v again, the four odd colours,
-//!    reverse again.
+//!    reverse again;
+//! 7. *(to come)* **controllers** (adaptive wall forces, flow-rate control): their state
+//!    changes only from integer sums reduced over all ranks ([`Transport::sum_i64`]), so it
+//!    is the same bits on any rank count.
 //!
-//! DPD forces need no reverse communication: a pair with a ghost is computed on both ranks. When the
-//! list is rebuilt changes no bit of the trajectory: every pair within rc is in any valid
-//! list, and each pair's force does not depend on where or when it is found.
-//! Observables, status checks and output are the driver's business (`run.rs`), after step 6.
+//! Then the driver (`run/`), outside the engine: the **status** max-reduction (fault, signal,
+//! output error, target error, the same verdict on every rank), then the **schedule**:
+//! sample (one sum of the observables), snapshot, checkpoint, progress, history, target.
+//!
+//! DPD forces need no reverse communication: a pair with a ghost is computed on both ranks.
+//! When the list is rebuilt changes no bit of the trajectory: every pair within rc is in any
+//! valid list, and each pair's force does not depend on where or when it is found.
 
 use crate::comm::halo::{Halo, LostParticle};
 use crate::comm::Transport;
 use crate::domain::{Decomposition, SimBox};
 use crate::particles::{Particles, SortScratch};
-use crate::physics::external::BodyForces;
+use crate::physics::external::ExternalForces;
 use crate::physics::integrator::{Integrator, ModifiedVerlet};
 use crate::physics::lowe_andersen::{LaCopy, LaGrid, LaWork, LoweAndersen};
 use crate::physics::pair::{Conservative, Dpd, Linear, PairForce, Power, QuarterPower};
@@ -108,7 +122,7 @@ pub struct Engine {
     pub dt: f64,
     pair: PairKind,
     tables: PairTables,
-    body: BodyForces,
+    external: ExternalForces,
     integrator: ModifiedVerlet,
     halo: Halo,
     cells: CellList,
@@ -155,12 +169,13 @@ impl Engine {
         species: SpeciesTable,
         a: &[f64],
         pair: PairKind,
-        body: BodyForces,
+        external: ExternalForces,
         dt: f64,
         lambda: f64,
         skin: f64,
     ) -> Self {
         let tables = PairTables::new(a, &species.frozen);
+        let halo = Halo::new(p.extra_stride);
         Engine {
             bx,
             dec,
@@ -171,9 +186,9 @@ impl Engine {
             dt,
             pair,
             tables,
-            body,
+            external,
             integrator: ModifiedVerlet { dt, lambda },
-            halo: Halo::default(),
+            halo,
             cells: CellList::default(),
             scratch: SortScratch::default(),
             acc: Vec::new(),
@@ -223,9 +238,14 @@ impl Engine {
         self.la.as_ref()
     }
 
-    /// Builds the pair force for a thermostat choice.
-    pub fn make_pair(
-        kind: &str,
+    /// The conservative force alone (no thermostat, or Lowe-Andersen's, which is step 6).
+    pub fn conservative_pair(rc: f64) -> PairKind {
+        PairKind::Conservative(Conservative { inv_rc: 1.0 / rc })
+    }
+
+    /// The DPD pair force (Eqs. 1-4) with weight exponent `k`; k = 1 and 1/4 get their own
+    /// envelopes.
+    pub fn dpd_pair(
         gamma: f64,
         k: f64,
         kt: f64,
@@ -235,10 +255,6 @@ impl Engine {
         gaussian: bool,
     ) -> PairKind {
         let inv_rc = 1.0 / rc;
-        // Lowe-Andersen thermostats outside the pair force (step 6).
-        if kind == "none" || kind == "lowe-andersen" {
-            return PairKind::Conservative(Conservative { inv_rc });
-        }
         // sigma^2 = 2 gamma kBT (Eq. 3b); the noise is a Wiener increment, hence 1/sqrt(dt).
         let sigma_dt = (2.0 * gamma * kt).sqrt() / dt.sqrt();
         let rng = PairRng::new(seed);
@@ -269,8 +285,8 @@ impl Engine {
         self.pair.describe()
     }
 
-    pub fn body_forces_active(&self) -> bool {
-        self.body.is_active()
+    pub fn external_forces_active(&self) -> bool {
+        self.external.is_active()
     }
 
     /// Rebuild (step 3a-e) and forces: used before the first step, and by tests.
@@ -590,13 +606,13 @@ impl Engine {
     fn finish_forces(&mut self) {
         let n = self.p.n_local;
         let inv = 1.0 / FORCE_SCALE;
-        let active = self.body.is_active();
+        let active = self.external.is_active();
         for i in 0..n {
             let q = self.acc[i];
             let mut f = [q[0] as f64 * inv, q[1] as f64 * inv, q[2] as f64 * inv];
             if active {
                 let s = self.p.species[i] as usize;
-                let b = self.body.at(s, &self.p.x[i], self.species.frozen[s]);
+                let b = self.external.at(s, &self.p.x[i], self.species.frozen[s]);
                 for k in 0..3 {
                     f[k] += b[k];
                 }
@@ -680,8 +696,8 @@ mod tests {
             inv_mass: vec![1.0],
             frozen: vec![false],
         };
-        let pair = Engine::make_pair("dpd", 4.5, k, 1.0, 0.01, 1.0, 9, false);
-        let body = BodyForces::new(vec![[0.0; 3]], &[false], None);
+        let pair = Engine::dpd_pair(4.5, k, 1.0, 0.01, 1.0, 9, false);
+        let external = ExternalForces::new(vec![[0.0; 3]], &[false], None);
         Engine::new(
             bx,
             dec,
@@ -690,7 +706,7 @@ mod tests {
             species,
             &[25.0],
             pair,
-            body,
+            external,
             0.01,
             0.65,
             skin,

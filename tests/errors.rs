@@ -126,6 +126,26 @@ fn check_validates_without_running() {
     assert!(!out.exists());
 }
 
+/// `--check` applies the rules that depend on the rank count too: a Lowe-Andersen box
+/// whose grid cannot give every rank two columns is refused, as the run would be.
+#[test]
+fn check_refuses_a_lowe_andersen_grid_too_coarse_for_the_rank_count() {
+    let dir = scratch("check-la");
+    let scene = write(
+        &dir,
+        "s.toml",
+        &GOOD.replace("[6, 6, 6]", "[8, 8, 8]").replace(
+            "[run]",
+            "[thermostat]\nkind = \"lowe-andersen\"\nrate = 10\n[run]",
+        ),
+    );
+    let out = dir.join("never.h5");
+    let s = scene.to_str().unwrap();
+    let o = out.to_str().unwrap();
+    run_ok(2, &[s, "--check", "--output", o]);
+    expect_input_error(4, &[s, "--check", "--output", o], &["'box.length'", "use at most"]);
+}
+
 #[test]
 fn instability_stops_with_step_particle_hint_and_a_readable_file() {
     let dir = scratch("unstable");

@@ -7,16 +7,13 @@
 //! - **reverse**: (Lowe-Andersen only) velocities a rank changed on ghosts go back to their
 //!   owners.
 //!
-//! Messages are flat `f64` words; integers travel as exact small values or raw bits.
+//! Messages are flat `f64` words; integers travel as exact small values or raw bits. What a
+//! migrating particle and a ghost carry is their record in `particles::record`.
 
 use super::Transport;
 use crate::domain::Decomposition;
+use crate::particles::record::{Layout, Use};
 use crate::particles::Particles;
-
-/// Words per ghost record: id, species, body, x.
-const GHOST_WORDS: usize = 6;
-/// Words per migrating particle before its extra payload: id, species, body, x, v, vt, image.
-const MIGRATE_WORDS: usize = 15;
 
 /// A particle that moved further than one neighbouring slab in one step.
 #[derive(Clone, Copy, Debug)]
@@ -25,8 +22,9 @@ pub struct LostParticle {
     pub x: [f64; 3],
 }
 
-#[derive(Default)]
 pub struct Halo {
+    migrate: Layout,
+    ghost: Layout,
     send_left: Vec<f64>,
     send_right: Vec<f64>,
     recv_left: Vec<f64>,
@@ -40,6 +38,22 @@ pub struct Halo {
 }
 
 impl Halo {
+    /// The halo of particles whose observer payload is `extra_stride` words.
+    pub fn new(extra_stride: usize) -> Self {
+        Halo {
+            migrate: Layout::new(Use::Migrate, extra_stride),
+            ghost: Layout::new(Use::Ghost, extra_stride),
+            send_left: Vec::new(),
+            send_right: Vec::new(),
+            recv_left: Vec::new(),
+            recv_right: Vec::new(),
+            sent_left: (0, 0),
+            sent_right: (0, 0),
+            ghosts_left: (0, 0),
+            ghosts_right: (0, 0),
+        }
+    }
+
     /// Migration. Returns the first particle that could not be placed (it stays here; the
     /// caller turns it into an instability error after the collective calls completed).
     #[inline(never)]
@@ -52,7 +66,6 @@ impl Halo {
         self.send_left.clear();
         self.send_right.clear();
         let mut lost = None;
-        let stride = p.extra_stride;
         let (left, right) = (dec.left(), dec.right());
         let mut i = 0;
         while i < p.n_local {
@@ -73,14 +86,7 @@ impl Halo {
                 i += 1;
                 continue;
             };
-            buf.push(p.id[i] as f64);
-            buf.push(p.species[i] as f64);
-            buf.push(p.body[i] as f64);
-            buf.extend_from_slice(&p.x[i]);
-            buf.extend_from_slice(&p.v[i]);
-            buf.extend_from_slice(&p.vt[i]);
-            buf.extend(p.image[i].iter().map(|&k| k as f64));
-            buf.extend_from_slice(&p.extra[i * stride..(i + 1) * stride]);
+            self.migrate.pack(p, i, None, buf);
             p.swap_remove_local(i);
         }
         t.shift(
@@ -90,18 +96,8 @@ impl Halo {
             &mut self.recv_right,
         );
         for buf in [&self.recv_left, &self.recv_right] {
-            for r in buf.chunks_exact(MIGRATE_WORDS + stride) {
-                p.push_local(
-                    r[0] as u32,
-                    r[1] as u16,
-                    r[2] as u16,
-                    [r[3], r[4], r[5]],
-                    [r[6], r[7], r[8]],
-                    [r[9], r[10], r[11]],
-                    [0.0; 3],
-                    [r[12] as i32, r[13] as i32, r[14] as i32],
-                    &r[MIGRATE_WORDS..],
-                );
+            for r in buf.chunks_exact(self.migrate.width) {
+                self.migrate.push_owned(r, p);
             }
         }
         lost
@@ -120,8 +116,15 @@ impl Halo {
         debug_assert_eq!(p.n_local, p.x.len());
         self.sent_left = first_col;
         self.sent_right = last_col;
-        pack_ghosts(&mut self.send_left, p, first_col);
-        pack_ghosts(&mut self.send_right, p, last_col);
+        for (buf, range) in [
+            (&mut self.send_left, first_col),
+            (&mut self.send_right, last_col),
+        ] {
+            buf.clear();
+            for i in range.0..range.1 {
+                self.ghost.pack(p, i, None, buf);
+            }
+        }
         t.shift(
             &self.send_left,
             &self.send_right,
@@ -129,9 +132,13 @@ impl Halo {
             &mut self.recv_right,
         );
         let a = p.n_total();
-        unpack_ghosts(&self.recv_left, p);
+        for r in self.recv_left.chunks_exact(self.ghost.width) {
+            self.ghost.push_ghost(r, p);
+        }
         let b = p.n_total();
-        unpack_ghosts(&self.recv_right, p);
+        for r in self.recv_right.chunks_exact(self.ghost.width) {
+            self.ghost.push_ghost(r, p);
+        }
         self.ghosts_left = (a, b);
         self.ghosts_right = (b, p.n_total());
     }
@@ -269,25 +276,5 @@ impl Halo {
                 }
             }
         }
-    }
-}
-
-fn pack_ghosts(buf: &mut Vec<f64>, p: &Particles, range: (usize, usize)) {
-    buf.clear();
-    for i in range.0..range.1 {
-        buf.push(p.id[i] as f64);
-        buf.push(p.species[i] as f64);
-        buf.push(p.body[i] as f64);
-        buf.extend_from_slice(&p.x[i]);
-    }
-}
-
-fn unpack_ghosts(buf: &[f64], p: &mut Particles) {
-    for r in buf.chunks_exact(GHOST_WORDS) {
-        p.id.push(r[0] as u32);
-        p.species.push(r[1] as u16);
-        p.body.push(r[2] as u16);
-        p.x.push([r[3], r[4], r[5]]);
-        p.vt.push([0.0; 3]);
     }
 }

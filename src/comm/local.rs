@@ -38,6 +38,7 @@ impl Transport for LocalTransport {
     }
     fn sum_f64(&self, _buf: &mut [f64]) {}
     fn max_i64(&self, _buf: &mut [i64]) {}
+    fn sum_i64(&self, _buf: &mut [i64]) {}
     fn gather_f64(&self, local: &[f64], out: &mut Vec<f64>) {
         out.clear();
         out.extend_from_slice(local);

@@ -34,6 +34,11 @@ pub trait Transport {
     fn sum_f64(&self, buf: &mut [f64]);
     /// Element-wise maximum over ranks, result on every rank.
     fn max_i64(&self, buf: &mut [i64]);
+    /// Element-wise integer sum over ranks, result on every rank. Exact and independent of
+    /// the order of the ranks, so anything that feeds back into the trajectory (a
+    /// controller's state, an adaptive force) reduces through this and stays the same bits
+    /// on any rank count; a float sum would not.
+    fn sum_i64(&self, buf: &mut [i64]);
     /// Concatenates every rank's `local` in rank order on rank 0 (`out` untouched elsewhere).
     fn gather_f64(&self, local: &[f64], out: &mut Vec<f64>);
     /// Rank 0's bytes to every rank.

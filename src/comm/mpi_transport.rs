@@ -47,6 +47,17 @@ impl MpiTransport {
             at((self.rank + 1) % self.size),
         )
     }
+
+    /// An element-wise integer reduction: exact, so any order of the ranks gives the same.
+    fn reduce_i64(&self, buf: &mut [i64], op: SystemOperation) {
+        if self.size == 1 {
+            return;
+        }
+        let mut send = self.scratch_i.borrow_mut();
+        send.clear();
+        send.extend_from_slice(buf);
+        self.world.all_reduce_into(&send[..], buf, op);
+    }
 }
 
 impl Transport for MpiTransport {
@@ -129,14 +140,11 @@ impl Transport for MpiTransport {
     }
 
     fn max_i64(&self, buf: &mut [i64]) {
-        if self.size == 1 {
-            return;
-        }
-        let mut send = self.scratch_i.borrow_mut();
-        send.clear();
-        send.extend_from_slice(buf);
-        self.world
-            .all_reduce_into(&send[..], buf, SystemOperation::max());
+        self.reduce_i64(buf, SystemOperation::max());
+    }
+
+    fn sum_i64(&self, buf: &mut [i64]) {
+        self.reduce_i64(buf, SystemOperation::sum());
     }
 
     fn gather_f64(&self, local: &[f64], out: &mut Vec<f64>) {

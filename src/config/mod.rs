@@ -2,10 +2,12 @@
 //! kernels; every rule a value must obey is checked here, once, with a one-line error.
 
 pub mod reader;
+mod sections;
+mod validate;
 
 pub use reader::InputError;
 use reader::Reader;
-use serde::Serialize;
+use serde::{Serialize, Serializer};
 
 #[derive(Clone, Debug, Serialize)]
 pub struct Species {
@@ -32,10 +34,56 @@ pub enum Noise {
     Gaussian,
 }
 
+/// `thermostat.kind`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ThermostatKind {
+    /// Pairwise dissipative and random forces (Eqs. 1-4).
+    Dpd,
+    /// Pairwise velocity exchanges after the step (Lowe-Andersen).
+    LoweAndersen,
+    /// Conservative forces only (NVE).
+    None,
+}
+
+impl ThermostatKind {
+    /// The scene's spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            ThermostatKind::Dpd => "dpd",
+            ThermostatKind::LoweAndersen => "lowe-andersen",
+            ThermostatKind::None => "none",
+        }
+    }
+}
+
+/// `forcing.kind`: an external field on the free particles beyond their species' body force.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Forcing {
+    None,
+    /// +g x for z < Lz/2, -g x above.
+    ReversePoiseuille {
+        g: f64,
+    },
+}
+
+impl Forcing {
+    pub fn reverse_poiseuille_g(&self) -> Option<f64> {
+        match *self {
+            Forcing::ReversePoiseuille { g } => Some(g),
+            Forcing::None => None,
+        }
+    }
+}
+
+/// The resolved scene keeps the form it has always had: `reverse_poiseuille_g = g`.
+fn forcing_as_g<S: Serializer>(f: &Forcing, s: S) -> Result<S::Ok, S::Error> {
+    f.reverse_poiseuille_g().serialize(s)
+}
+
 #[derive(Clone, Debug, Serialize)]
 pub struct Thermostat {
-    /// "dpd", "lowe-andersen" or "none" (conservative forces only, NVE).
-    pub kind: String,
+    pub kind: ThermostatKind,
     pub gamma: f64,
     /// Weight exponent k of w_R = (1 - r/rc)^k (Eq. 4).
     pub k: f64,
@@ -134,8 +182,8 @@ pub struct Scene {
     /// Added to every fluid particle's initial velocity (start a driven flow near its
     /// steady state).
     pub initial_velocity: [f64; 3],
-    /// Reverse-Poiseuille forcing: +g x for z < Lz/2, -g x above, on free particles.
-    pub reverse_poiseuille_g: Option<f64>,
+    #[serde(rename = "reverse_poiseuille_g", serialize_with = "forcing_as_g")]
+    pub forcing: Forcing,
     pub run: Run,
     pub output: Output,
     pub observe: Observe,
@@ -198,386 +246,22 @@ fn line_of(text: &str, e: &toml::de::Error) -> String {
     }
 }
 
+/// The scene, section by section, then the rules between sections.
 fn read_scene(r: &mut Reader) -> Result<Scene, InputError> {
-    let rc = r.positive("fluid.rc", Some(1.0))?;
-    let box_length = r.vec3("box.length", None)?;
-    for (k, &l) in box_length.iter().enumerate() {
-        if l.is_nan() || l < 3.0 * rc {
-            return Err(r.err(
-                "box.length",
-                &format!("{box_length:?}"),
-                format!(
-                    "every side must be at least 3 rc = {} (side {k} is {l})",
-                    3.0 * rc
-                ),
-            ));
-        }
-    }
-    let density = r.positive("fluid.density", None)?;
-    let kt = r.positive("fluid.kT", Some(1.0))?;
-    let fluid = Species {
-        name: "fluid".into(),
-        a: r.non_negative("fluid.a", Some(25.0))?,
-        mass: r.positive("fluid.mass", Some(1.0))?,
-        frozen: false,
-        body_force: r.vec3("fluid.body_force", Some([0.0; 3]))?,
+    let fluid = sections::fluid(r)?;
+    let s = validate::Sections {
+        box_length: sections::box_length(r)?,
+        species: sections::species(r, &fluid.species)?,
+        particles: sections::particles(r)?,
+        thermostat: sections::thermostat(r)?,
+        forcing: sections::forcing(r)?,
+        run: sections::run(r)?,
+        output: sections::output(r)?,
+        observe: sections::observe(r)?,
+        reference: sections::reference(r)?,
+        fluid,
     };
-    let initial_velocity = r.vec3("fluid.initial_velocity", Some([0.0; 3]))?;
-    let mut species = vec![fluid];
-    for i in 0..r.array_len("species")? {
-        let p = format!("species[{i}]");
-        let name = r.string(&format!("{p}.name"), None)?;
-        if species.iter().any(|s| s.name == name) {
-            return Err(r.err(
-                &format!("{p}.name"),
-                &format!("{name:?}"),
-                "species names must be unique ('fluid' is taken)",
-            ));
-        }
-        species.push(Species {
-            name,
-            a: r.non_negative(&format!("{p}.a"), Some(species[0].a))?,
-            mass: r.positive(&format!("{p}.mass"), Some(1.0))?,
-            frozen: r.bool(&format!("{p}.frozen"), false)?,
-            body_force: r.vec3(&format!("{p}.body_force"), Some([0.0; 3]))?,
-        });
-    }
-    let mut bodies: Vec<String> = Vec::new();
-    let mut particles = Vec::new();
-    for i in 0..r.array_len("particles")? {
-        let p = format!("particles[{i}]");
-        let sp = r.string(&format!("{p}.species"), None)?;
-        let s = species.iter().position(|s| s.name == sp).ok_or_else(|| {
-            r.err(
-                &format!("{p}.species"),
-                &format!("{sp:?}"),
-                "names no species declared in [[species]]",
-            )
-        })?;
-        let position = r.vec3(&format!("{p}.position"), None)?;
-        for k in 0..3 {
-            if !(position[k] >= 0.0 && position[k] < box_length[k]) {
-                return Err(r.err(
-                    &format!("{p}.position"),
-                    &format!("{position:?}"),
-                    format!("must lie inside the box [0, L) with L = {box_length:?}"),
-                ));
-            }
-        }
-        let body = if r.has(&format!("{p}.body")) {
-            let b = r.string(&format!("{p}.body"), None)?;
-            if !species[s].frozen {
-                return Err(r.err(
-                    &format!("{p}.body"),
-                    &format!("{b:?}"),
-                    "only frozen particles can belong to a body",
-                ));
-            }
-            Some(bodies.iter().position(|x| *x == b).unwrap_or_else(|| {
-                bodies.push(b);
-                bodies.len() - 1
-            }))
-        } else if species[s].frozen {
-            // A frozen particle without a named body is a body of its own.
-            bodies.push(format!("particle{i}"));
-            Some(bodies.len() - 1)
-        } else {
-            None
-        };
-        particles.push(Placed {
-            species: s,
-            position,
-            body,
-        });
-    }
-    if species.len() > u16::MAX as usize || bodies.len() >= u16::MAX as usize {
-        return Err(r.err("species", "", "too many species or bodies (limit 65534)"));
-    }
-
-    let kind = r.choice("thermostat.kind", "dpd", &["dpd", "lowe-andersen", "none"])?;
-    let lowe = kind == "lowe-andersen";
-    // Keys of the other thermostat are errors, not silently ignored.
-    let foreign: &[&str] = if lowe {
-        &["thermostat.gamma", "thermostat.k", "thermostat.noise"]
-    } else {
-        &["thermostat.rate", "thermostat.frozen_mass"]
-    };
-    for key in foreign {
-        if r.has(key) {
-            return Err(r.err(
-                key,
-                "",
-                format!("does not apply to thermostat.kind = \"{kind}\""),
-            ));
-        }
-    }
-    let thermostat = Thermostat {
-        gamma: if lowe {
-            0.0
-        } else {
-            r.non_negative("thermostat.gamma", Some(4.5))?
-        },
-        k: if lowe {
-            1.0
-        } else {
-            r.positive("thermostat.k", Some(1.0))?
-        },
-        noise: if lowe {
-            Noise::Gaussian
-        } else {
-            match r
-                .choice("thermostat.noise", "uniform", &["uniform", "gaussian"])?
-                .as_str()
-            {
-                "gaussian" => Noise::Gaussian,
-                _ => Noise::Uniform,
-            }
-        },
-        rate: if lowe {
-            r.positive("thermostat.rate", None)?
-        } else {
-            0.0
-        },
-        frozen_own_mass: lowe
-            && r.choice(
-                "thermostat.frozen_mass",
-                "species",
-                &["species", "infinite"],
-            )? == "species",
-        kind,
-    };
-
-    let forcing = r.choice("forcing.kind", "none", &["none", "reverse-poiseuille"])?;
-    let reverse_poiseuille_g = if forcing == "reverse-poiseuille" {
-        let g = r.f64("forcing.g", None)?;
-        if !g.is_finite() || g == 0.0 {
-            return Err(r.err(
-                "forcing.g",
-                &g.to_string(),
-                "must be a finite non-zero number",
-            ));
-        }
-        Some(g)
-    } else {
-        if r.has("forcing.g") {
-            return Err(r.err(
-                "forcing.g",
-                "",
-                "needs forcing.kind = \"reverse-poiseuille\"",
-            ));
-        }
-        None
-    };
-
-    let dt = r.positive("run.dt", None)?;
-    if lowe && thermostat.rate * dt > 1.0 {
-        return Err(r.err(
-            "thermostat.rate",
-            &thermostat.rate.to_string(),
-            format!(
-                "Gamma*dt = {} exceeds 1 (it is the exchange probability per step); lower thermostat.rate or run.dt",
-                thermostat.rate * dt
-            ),
-        ));
-    }
-    if lowe {
-        for k in 0..3 {
-            if box_length[k] < 4.0 * rc {
-                return Err(r.err(
-                    "box.length",
-                    &format!("{box_length:?}"),
-                    format!(
-                        "Lowe-Andersen needs every side at least 4 rc = {} (side {k} is {})",
-                        4.0 * rc,
-                        box_length[k]
-                    ),
-                ));
-            }
-        }
-    }
-    let lambda = r.f64("run.lambda", Some(0.65))?;
-    if !(0.0..=1.0).contains(&lambda) {
-        return Err(r.err("run.lambda", &lambda.to_string(), "must be in [0, 1]"));
-    }
-    let run = Run {
-        dt,
-        lambda,
-        steps: r.u64("run.steps", None)?,
-        equilibrate: r.u64("run.equilibrate", Some(0))?,
-        seed: r.u64("run.seed", Some(1))?,
-        skin: r.non_negative("run.skin", Some(0.3))?,
-    };
-    if run.steps >= (1u64 << 48) {
-        return Err(r.err("run.steps", &run.steps.to_string(), "must be below 2^48"));
-    }
-
-    let file = r.string("output.file", Some("dpd-par.h5"))?;
-    if file.is_empty() {
-        return Err(r.err("output.file", "\"\"", "must not be empty"));
-    }
-    let default_ckpt = match file.strip_suffix(".h5") {
-        Some(stem) => format!("{stem}.checkpoint.h5"),
-        None => format!("{file}.checkpoint.h5"),
-    };
-    let output = Output {
-        snapshot_every: r.u64("output.snapshot_every", Some(0))?,
-        checkpoint_every: r.u64("output.checkpoint_every", Some(0))?,
-        checkpoint: r.string("output.checkpoint", Some(&default_ckpt))?,
-        progress_every: r.u64("output.progress_every", Some(0))?,
-        file,
-    };
-
-    let every = r.u64("observe.every", Some(10))?;
-    if every == 0 {
-        return Err(r.err("observe.every", "0", "must be >= 1"));
-    }
-    let msd = if r.has("observe.msd") {
-        let window = r.positive("observe.msd.window", Some(20.0))?;
-        let origins = r.u64("observe.msd.origins", Some(4))? as usize;
-        if !(1..=64).contains(&origins) {
-            return Err(r.err(
-                "observe.msd.origins",
-                &origins.to_string(),
-                "must be in 1..=64",
-            ));
-        }
-        let fit_from = r.f64("observe.msd.fit_from", Some(0.5))?;
-        if !(0.0..1.0).contains(&fit_from) {
-            return Err(r.err(
-                "observe.msd.fit_from",
-                &fit_from.to_string(),
-                "must be in [0, 1)",
-            ));
-        }
-        if window / dt < 10.0 * every as f64 {
-            return Err(r.err(
-                "observe.msd.window",
-                &window.to_string(),
-                format!(
-                    "must span at least 10 samples (10 * observe.every * run.dt = {})",
-                    10.0 * every as f64 * dt
-                ),
-            ));
-        }
-        Some(Msd {
-            window,
-            origins,
-            fit_from,
-        })
-    } else {
-        None
-    };
-    let rdf = if r.has("observe.rdf") {
-        let r_max = r.positive("observe.rdf.r_max", Some(3.0))?;
-        let half = box_length.iter().cloned().fold(f64::INFINITY, f64::min) / 2.0;
-        if r_max > half {
-            return Err(r.err(
-                "observe.rdf.r_max",
-                &r_max.to_string(),
-                format!("must be at most half the shortest box side ({half})"),
-            ));
-        }
-        let bins = r.u64("observe.rdf.bins", Some(150))? as usize;
-        if bins == 0 {
-            return Err(r.err("observe.rdf.bins", "0", "must be >= 1"));
-        }
-        Some(Rdf {
-            r_max,
-            bins,
-            every: r.u64("observe.rdf.every", Some(100))?.max(1),
-        })
-    } else {
-        None
-    };
-    let viscosity = r.bool("observe.viscosity", reverse_poiseuille_g.is_some())?;
-    if viscosity && reverse_poiseuille_g.is_none() {
-        return Err(r.err(
-            "observe.viscosity",
-            "true",
-            "needs forcing.kind = \"reverse-poiseuille\"",
-        ));
-    }
-    let profile = if r.has("observe.profile") || viscosity {
-        let axis = match r
-            .choice("observe.profile.axis", "z", &["x", "y", "z"])?
-            .as_str()
-        {
-            "x" => 0,
-            "y" => 1,
-            _ => 2,
-        };
-        let bins = r.u64("observe.profile.bins", Some(40))? as usize;
-        if bins < 2 {
-            return Err(r.err("observe.profile.bins", &bins.to_string(), "must be >= 2"));
-        }
-        if viscosity && axis != 2 {
-            return Err(r.err(
-                "observe.profile.axis",
-                "",
-                "the viscosity fit needs the profile along z",
-            ));
-        }
-        Some(Profile { axis, bins })
-    } else {
-        None
-    };
-    let has_bodies = !bodies.is_empty();
-    let drag = r.bool("observe.drag", has_bodies)?;
-    if drag && !has_bodies {
-        return Err(r.err(
-            "observe.drag",
-            "true",
-            "needs at least one frozen particle ([[particles]])",
-        ));
-    }
-    let streaming_velocity = r.bool("observe.streaming_velocity", has_bodies)?;
-    let reference = if r.has("reference") {
-        let rf = FluidReference {
-            viscosity: r.positive("reference.viscosity", None)?,
-            viscosity_err: r.non_negative("reference.viscosity_err", Some(0.0))?,
-            stokes_einstein_radius: r.positive("reference.stokes_einstein_radius", None)?,
-            stokes_einstein_radius_err: r
-                .non_negative("reference.stokes_einstein_radius_err", Some(0.0))?,
-            balance: r.choice("reference.drag", "balance", &["balance", "measured"])? == "balance",
-        };
-        if !drag || !streaming_velocity {
-            return Err(r.err(
-                "reference",
-                "",
-                "normalises the drag on a fixed particle: needs a frozen particle, observe.drag and observe.streaming_velocity",
-            ));
-        }
-        Some(rf)
-    } else {
-        None
-    };
-    let observe = Observe {
-        every,
-        momentum: r.bool("observe.momentum", false)?,
-        streaming_velocity,
-        drag,
-        viscosity,
-        msd,
-        rdf,
-        profile,
-        reference,
-    };
-
-    Ok(Scene {
-        box_length,
-        density,
-        kt,
-        rc,
-        species,
-        bodies,
-        particles,
-        initial_velocity,
-        thermostat,
-        reverse_poiseuille_g,
-        run,
-        output,
-        observe,
-    })
+    validate::scene(r, s)
 }
 
 #[cfg(test)]

@@ -3,13 +3,13 @@
 /// A constant body force per species, plus the reverse-Poiseuille forcing (+g x for
 /// z < Lz/2, -g x above; physics.md) on free particles.
 #[derive(Clone, Debug)]
-pub struct BodyForces {
+pub struct ExternalForces {
     per_species: Vec<[f64; 3]>,
     reverse_poiseuille: Option<(f64, f64)>,
     any: bool,
 }
 
-impl BodyForces {
+impl ExternalForces {
     /// `g_half` = (g, Lz / 2).
     pub fn new(per_species: Vec<[f64; 3]>, frozen: &[bool], g_half: Option<(f64, f64)>) -> Self {
         let per_species: Vec<[f64; 3]> = per_species
@@ -18,7 +18,7 @@ impl BodyForces {
             .map(|(f, &fr)| if fr { [0.0; 3] } else { f })
             .collect();
         let any = g_half.is_some() || per_species.iter().any(|f| f.iter().any(|&c| c != 0.0));
-        BodyForces {
+        ExternalForces {
             per_species,
             reverse_poiseuille: g_half,
             any,

@@ -2,7 +2,7 @@
 //! line of the progress display, the results with their errors, the error-against-time
 //! table and the time by section.
 
-use super::total_body_force_x;
+use super::observers::total_body_force_x;
 use crate::config::Scene;
 use crate::observe::Observer;
 use crate::sim::Engine;
@@ -85,10 +85,10 @@ pub(super) fn print_startup(
             e.rc + e.skin()
         ));
     }
-    if e.body_forces_active() {
+    if e.external_forces_active() {
         terms.push("body forces".into());
     }
-    if let Some(g) = scene.reverse_poiseuille_g {
+    if let Some(g) = scene.forcing.reverse_poiseuille_g() {
         terms.push(format!("reverse-Poiseuille g = {g}"));
     }
     if scene.species.iter().any(|s| s.frozen) && !scene.particles.is_empty() {

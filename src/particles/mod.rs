@@ -1,7 +1,10 @@
 //! Contiguous particle arrays (structure of arrays), owned particles first, ghosts after.
 //!
 //! Owned particles are kept sorted by extended-grid cell, so a cell is one index range and a
-//! boundary column is one contiguous run for the halo messages.
+//! boundary column is one contiguous run for the halo messages. Which fields travel where
+//! (migration, ghosts, checkpoints, snapshots) is declared once, in [`record`].
+
+pub mod record;
 
 /// Marks a particle that belongs to no rigid body.
 pub const NO_BODY: u16 = u16::MAX;
@@ -134,22 +137,37 @@ impl Particles {
             &mut s.order,
         );
         let order = &s.order;
-        permute(&mut self.id, order, &mut s.id);
-        permute(&mut self.species, order, &mut s.species);
-        permute(&mut self.body, order, &mut s.body);
-        permute(&mut self.x, order, &mut s.v3);
-        permute(&mut self.v, order, &mut s.v3);
-        permute(&mut self.vt, order, &mut s.v3);
-        permute(&mut self.f, order, &mut s.v3);
-        permute(&mut self.image, order, &mut s.i3);
-        let st = self.extra_stride;
+        // Destructured in full, so a new field cannot be forgotten here; a field added here
+        // also belongs in `swap_remove_local`, `push_local` and `record::SCHEMA`.
+        let Particles {
+            n_local: _,
+            id,
+            species,
+            x,
+            vt,
+            body,
+            v,
+            f,
+            image,
+            extra,
+            extra_stride,
+        } = self;
+        permute(id, order, &mut s.id);
+        permute(species, order, &mut s.species);
+        permute(body, order, &mut s.body);
+        permute(x, order, &mut s.v3);
+        permute(v, order, &mut s.v3);
+        permute(vt, order, &mut s.v3);
+        permute(f, order, &mut s.v3);
+        permute(image, order, &mut s.i3);
+        let st = *extra_stride;
         if st > 0 {
             s.extra.clear();
             for &src in order.iter() {
                 let a = src as usize * st;
-                s.extra.extend_from_slice(&self.extra[a..a + st]);
+                s.extra.extend_from_slice(&extra[a..a + st]);
             }
-            std::mem::swap(&mut self.extra, &mut s.extra);
+            std::mem::swap(extra, &mut s.extra);
         }
     }
 }

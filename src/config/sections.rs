@@ -1,0 +1,323 @@
+//! One reader per TOML section. Each checks the rules its own keys obey; rules that tie
+//! sections together are in [`super::validate`]. Defaults that depend on another section are
+//! left as `None` here and resolved there.
+
+use super::reader::Reader;
+use super::{
+    FluidReference, InputError, Msd, Noise, Output, Rdf, Run, Species, Thermostat, ThermostatKind,
+};
+
+/// `[fluid]`: the free fluid (species 0) and the units it sets.
+pub struct FluidSection {
+    pub rc: f64,
+    pub density: f64,
+    pub kt: f64,
+    pub species: Species,
+    pub initial_velocity: [f64; 3],
+}
+
+pub fn fluid(r: &mut Reader) -> Result<FluidSection, InputError> {
+    Ok(FluidSection {
+        rc: r.positive("fluid.rc", Some(1.0))?,
+        density: r.positive("fluid.density", None)?,
+        kt: r.positive("fluid.kT", Some(1.0))?,
+        species: Species {
+            name: "fluid".into(),
+            a: r.non_negative("fluid.a", Some(25.0))?,
+            mass: r.positive("fluid.mass", Some(1.0))?,
+            frozen: false,
+            body_force: r.vec3("fluid.body_force", Some([0.0; 3]))?,
+        },
+        initial_velocity: r.vec3("fluid.initial_velocity", Some([0.0; 3]))?,
+    })
+}
+
+pub fn box_length(r: &mut Reader) -> Result<[f64; 3], InputError> {
+    r.vec3("box.length", None)
+}
+
+/// `[[species]]` after the fluid; `a` defaults to the fluid's.
+pub fn species(r: &mut Reader, fluid: &Species) -> Result<Vec<Species>, InputError> {
+    let mut all = vec![fluid.clone()];
+    for i in 0..r.array_len("species")? {
+        let p = format!("species[{i}]");
+        let name = r.string(&format!("{p}.name"), None)?;
+        if all.iter().any(|s| s.name == name) {
+            return Err(r.err(
+                &format!("{p}.name"),
+                &format!("{name:?}"),
+                "species names must be unique ('fluid' is taken)",
+            ));
+        }
+        all.push(Species {
+            name,
+            a: r.non_negative(&format!("{p}.a"), Some(fluid.a))?,
+            mass: r.positive(&format!("{p}.mass"), Some(1.0))?,
+            frozen: r.bool(&format!("{p}.frozen"), false)?,
+            body_force: r.vec3(&format!("{p}.body_force"), Some([0.0; 3]))?,
+        });
+    }
+    Ok(all)
+}
+
+/// A `[[particles]]` entry as written: names are resolved by the validation.
+pub struct PlacedEntry {
+    pub species: String,
+    pub position: [f64; 3],
+    pub body: Option<String>,
+}
+
+pub fn particles(r: &mut Reader) -> Result<Vec<PlacedEntry>, InputError> {
+    let mut out = Vec::new();
+    for i in 0..r.array_len("particles")? {
+        let p = format!("particles[{i}]");
+        let species = r.string(&format!("{p}.species"), None)?;
+        let position = r.vec3(&format!("{p}.position"), None)?;
+        let body = if r.has(&format!("{p}.body")) {
+            Some(r.string(&format!("{p}.body"), None)?)
+        } else {
+            None
+        };
+        out.push(PlacedEntry {
+            species,
+            position,
+            body,
+        });
+    }
+    Ok(out)
+}
+
+pub fn thermostat(r: &mut Reader) -> Result<Thermostat, InputError> {
+    let kind = match r
+        .choice("thermostat.kind", "dpd", &["dpd", "lowe-andersen", "none"])?
+        .as_str()
+    {
+        "lowe-andersen" => ThermostatKind::LoweAndersen,
+        "none" => ThermostatKind::None,
+        _ => ThermostatKind::Dpd,
+    };
+    let lowe = kind == ThermostatKind::LoweAndersen;
+    // Keys of the other thermostat are errors, not silently ignored.
+    let foreign: &[&str] = if lowe {
+        &["thermostat.gamma", "thermostat.k", "thermostat.noise"]
+    } else {
+        &["thermostat.rate", "thermostat.frozen_mass"]
+    };
+    for key in foreign {
+        if r.has(key) {
+            return Err(r.err(
+                key,
+                "",
+                format!("does not apply to thermostat.kind = \"{}\"", kind.name()),
+            ));
+        }
+    }
+    if lowe {
+        let rate = r.positive("thermostat.rate", None)?;
+        let frozen_own_mass = r.choice(
+            "thermostat.frozen_mass",
+            "species",
+            &["species", "infinite"],
+        )? == "species";
+        return Ok(Thermostat {
+            kind,
+            gamma: 0.0,
+            k: 1.0,
+            noise: Noise::Gaussian,
+            rate,
+            frozen_own_mass,
+        });
+    }
+    Ok(Thermostat {
+        kind,
+        gamma: r.non_negative("thermostat.gamma", Some(4.5))?,
+        k: r.positive("thermostat.k", Some(1.0))?,
+        noise: match r
+            .choice("thermostat.noise", "uniform", &["uniform", "gaussian"])?
+            .as_str()
+        {
+            "gaussian" => Noise::Gaussian,
+            _ => Noise::Uniform,
+        },
+        rate: 0.0,
+        frozen_own_mass: false,
+    })
+}
+
+/// `[forcing]`: the reverse-Poiseuille g, if that is the forcing.
+pub fn forcing(r: &mut Reader) -> Result<Option<f64>, InputError> {
+    let kind = r.choice("forcing.kind", "none", &["none", "reverse-poiseuille"])?;
+    if kind == "reverse-poiseuille" {
+        let g = r.f64("forcing.g", None)?;
+        if !g.is_finite() || g == 0.0 {
+            return Err(r.err(
+                "forcing.g",
+                &g.to_string(),
+                "must be a finite non-zero number",
+            ));
+        }
+        return Ok(Some(g));
+    }
+    if r.has("forcing.g") {
+        return Err(r.err(
+            "forcing.g",
+            "",
+            "needs forcing.kind = \"reverse-poiseuille\"",
+        ));
+    }
+    Ok(None)
+}
+
+pub fn run(r: &mut Reader) -> Result<Run, InputError> {
+    let dt = r.positive("run.dt", None)?;
+    let lambda = r.f64("run.lambda", Some(0.65))?;
+    if !(0.0..=1.0).contains(&lambda) {
+        return Err(r.err("run.lambda", &lambda.to_string(), "must be in [0, 1]"));
+    }
+    let run = Run {
+        dt,
+        lambda,
+        steps: r.u64("run.steps", None)?,
+        equilibrate: r.u64("run.equilibrate", Some(0))?,
+        seed: r.u64("run.seed", Some(1))?,
+        skin: r.non_negative("run.skin", Some(0.3))?,
+    };
+    if run.steps >= (1u64 << 48) {
+        return Err(r.err("run.steps", &run.steps.to_string(), "must be below 2^48"));
+    }
+    Ok(run)
+}
+
+pub fn output(r: &mut Reader) -> Result<Output, InputError> {
+    let file = r.string("output.file", Some("dpd-par.h5"))?;
+    if file.is_empty() {
+        return Err(r.err("output.file", "\"\"", "must not be empty"));
+    }
+    let default_ckpt = match file.strip_suffix(".h5") {
+        Some(stem) => format!("{stem}.checkpoint.h5"),
+        None => format!("{file}.checkpoint.h5"),
+    };
+    Ok(Output {
+        snapshot_every: r.u64("output.snapshot_every", Some(0))?,
+        checkpoint_every: r.u64("output.checkpoint_every", Some(0))?,
+        checkpoint: r.string("output.checkpoint", Some(&default_ckpt))?,
+        progress_every: r.u64("output.progress_every", Some(0))?,
+        file,
+    })
+}
+
+/// `[observe]` as written: the switches whose defaults depend on the scene stay `None`.
+pub struct ObserveSection {
+    pub every: u64,
+    pub momentum: bool,
+    pub drag: Option<bool>,
+    pub streaming_velocity: Option<bool>,
+    pub viscosity: Option<bool>,
+    pub msd: Option<Msd>,
+    pub rdf: Option<Rdf>,
+    /// `(axis, bins)` when `[observe.profile]` is given.
+    pub profile: Option<(usize, usize)>,
+}
+
+pub fn observe(r: &mut Reader) -> Result<ObserveSection, InputError> {
+    let every = r.u64("observe.every", Some(10))?;
+    if every == 0 {
+        return Err(r.err("observe.every", "0", "must be >= 1"));
+    }
+    let optional = |r: &mut Reader, key: &str| -> Result<Option<bool>, InputError> {
+        if r.has(key) {
+            r.bool(key, false).map(Some)
+        } else {
+            Ok(None)
+        }
+    };
+    Ok(ObserveSection {
+        every,
+        momentum: r.bool("observe.momentum", false)?,
+        drag: optional(r, "observe.drag")?,
+        streaming_velocity: optional(r, "observe.streaming_velocity")?,
+        viscosity: optional(r, "observe.viscosity")?,
+        msd: msd(r)?,
+        rdf: rdf(r)?,
+        profile: if r.has("observe.profile") {
+            Some(profile(r)?)
+        } else {
+            None
+        },
+    })
+}
+
+fn msd(r: &mut Reader) -> Result<Option<Msd>, InputError> {
+    if !r.has("observe.msd") {
+        return Ok(None);
+    }
+    let window = r.positive("observe.msd.window", Some(20.0))?;
+    let origins = r.u64("observe.msd.origins", Some(4))? as usize;
+    if !(1..=64).contains(&origins) {
+        return Err(r.err(
+            "observe.msd.origins",
+            &origins.to_string(),
+            "must be in 1..=64",
+        ));
+    }
+    let fit_from = r.f64("observe.msd.fit_from", Some(0.5))?;
+    if !(0.0..1.0).contains(&fit_from) {
+        return Err(r.err(
+            "observe.msd.fit_from",
+            &fit_from.to_string(),
+            "must be in [0, 1)",
+        ));
+    }
+    Ok(Some(Msd {
+        window,
+        origins,
+        fit_from,
+    }))
+}
+
+fn rdf(r: &mut Reader) -> Result<Option<Rdf>, InputError> {
+    if !r.has("observe.rdf") {
+        return Ok(None);
+    }
+    let r_max = r.positive("observe.rdf.r_max", Some(3.0))?;
+    let bins = r.u64("observe.rdf.bins", Some(150))? as usize;
+    if bins == 0 {
+        return Err(r.err("observe.rdf.bins", "0", "must be >= 1"));
+    }
+    Ok(Some(Rdf {
+        r_max,
+        bins,
+        every: r.u64("observe.rdf.every", Some(100))?.max(1),
+    }))
+}
+
+/// `[observe.profile]` (also the defaults when the viscosity fit asks for a profile).
+pub fn profile(r: &mut Reader) -> Result<(usize, usize), InputError> {
+    let axis = match r
+        .choice("observe.profile.axis", "z", &["x", "y", "z"])?
+        .as_str()
+    {
+        "x" => 0,
+        "y" => 1,
+        _ => 2,
+    };
+    let bins = r.u64("observe.profile.bins", Some(40))? as usize;
+    if bins < 2 {
+        return Err(r.err("observe.profile.bins", &bins.to_string(), "must be >= 2"));
+    }
+    Ok((axis, bins))
+}
+
+pub fn reference(r: &mut Reader) -> Result<Option<FluidReference>, InputError> {
+    if !r.has("reference") {
+        return Ok(None);
+    }
+    Ok(Some(FluidReference {
+        viscosity: r.positive("reference.viscosity", None)?,
+        viscosity_err: r.non_negative("reference.viscosity_err", Some(0.0))?,
+        stokes_einstein_radius: r.positive("reference.stokes_einstein_radius", None)?,
+        stokes_einstein_radius_err: r
+            .non_negative("reference.stokes_einstein_radius_err", Some(0.0))?,
+        balance: r.choice("reference.drag", "balance", &["balance", "measured"])? == "balance",
+    }))
+}

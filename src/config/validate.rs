@@ -1,0 +1,242 @@
+//! The rules that tie sections together, in one pass over the sections as read, and the
+//! defaults that follow from other sections (a drag reduction when there are bodies, the
+//! viscosity fit with reverse-Poiseuille forcing).
+
+use super::reader::Reader;
+use super::sections::{self, FluidSection, ObserveSection, PlacedEntry};
+use super::{
+    FluidReference, Forcing, InputError, Observe, Output, Placed, Profile, Run, Scene, Species,
+    Thermostat, ThermostatKind,
+};
+
+/// Every section as its reader returned it.
+pub struct Sections {
+    pub fluid: FluidSection,
+    pub box_length: [f64; 3],
+    pub species: Vec<Species>,
+    pub particles: Vec<PlacedEntry>,
+    pub thermostat: Thermostat,
+    pub forcing: Option<f64>,
+    pub run: Run,
+    pub output: Output,
+    pub observe: ObserveSection,
+    pub reference: Option<FluidReference>,
+}
+
+pub fn scene(r: &mut Reader, s: Sections) -> Result<Scene, InputError> {
+    let (box_length, rc) = (s.box_length, s.fluid.rc);
+    box_fits(r, box_length, rc, &s.thermostat)?;
+    let (particles, bodies) = place(r, &s.particles, &s.species, box_length)?;
+    if s.species.len() > u16::MAX as usize || bodies.len() >= u16::MAX as usize {
+        return Err(r.err("species", "", "too many species or bodies (limit 65534)"));
+    }
+    let th = &s.thermostat;
+    if th.kind == ThermostatKind::LoweAndersen && th.rate * s.run.dt > 1.0 {
+        return Err(r.err(
+            "thermostat.rate",
+            &th.rate.to_string(),
+            format!(
+                "Gamma*dt = {} exceeds 1 (it is the exchange probability per step); lower thermostat.rate or run.dt",
+                th.rate * s.run.dt
+            ),
+        ));
+    }
+    let forcing = match s.forcing {
+        Some(g) => Forcing::ReversePoiseuille { g },
+        None => Forcing::None,
+    };
+    let observe = observe(
+        r,
+        s.observe,
+        s.reference,
+        &s.run,
+        box_length,
+        forcing,
+        !bodies.is_empty(),
+    )?;
+    Ok(Scene {
+        box_length,
+        density: s.fluid.density,
+        kt: s.fluid.kt,
+        rc,
+        species: s.species,
+        bodies,
+        particles,
+        thermostat: s.thermostat,
+        initial_velocity: s.fluid.initial_velocity,
+        forcing,
+        run: s.run,
+        output: s.output,
+        observe,
+    })
+}
+
+/// Every side holds 3 rc (4 rc for the Lowe-Andersen cells).
+fn box_fits(r: &Reader, l: [f64; 3], rc: f64, th: &Thermostat) -> Result<(), InputError> {
+    for (k, &side) in l.iter().enumerate() {
+        if side.is_nan() || side < 3.0 * rc {
+            return Err(r.err(
+                "box.length",
+                &format!("{l:?}"),
+                format!(
+                    "every side must be at least 3 rc = {} (side {k} is {side})",
+                    3.0 * rc
+                ),
+            ));
+        }
+    }
+    if th.kind == ThermostatKind::LoweAndersen {
+        for (k, &side) in l.iter().enumerate() {
+            if side < 4.0 * rc {
+                return Err(r.err(
+                    "box.length",
+                    &format!("{l:?}"),
+                    format!(
+                        "Lowe-Andersen needs every side at least 4 rc = {} (side {k} is {side})",
+                        4.0 * rc
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Placed particles: species by name, inside the box; frozen ones grouped into bodies (a
+/// frozen particle without a named body is a body of its own).
+fn place(
+    r: &Reader,
+    entries: &[PlacedEntry],
+    species: &[Species],
+    l: [f64; 3],
+) -> Result<(Vec<Placed>, Vec<String>), InputError> {
+    let mut bodies: Vec<String> = Vec::new();
+    let mut placed = Vec::with_capacity(entries.len());
+    for (i, e) in entries.iter().enumerate() {
+        let p = format!("particles[{i}]");
+        let s = species
+            .iter()
+            .position(|s| s.name == e.species)
+            .ok_or_else(|| {
+                r.err(
+                    &format!("{p}.species"),
+                    &format!("{:?}", e.species),
+                    "names no species declared in [[species]]",
+                )
+            })?;
+        let x = e.position;
+        if (0..3).any(|k| !(x[k] >= 0.0 && x[k] < l[k])) {
+            return Err(r.err(
+                &format!("{p}.position"),
+                &format!("{x:?}"),
+                format!("must lie inside the box [0, L) with L = {l:?}"),
+            ));
+        }
+        let body = match (&e.body, species[s].frozen) {
+            (Some(b), false) => {
+                return Err(r.err(
+                    &format!("{p}.body"),
+                    &format!("{b:?}"),
+                    "only frozen particles can belong to a body",
+                ))
+            }
+            (Some(b), true) => Some(bodies.iter().position(|x| x == b).unwrap_or_else(|| {
+                bodies.push(b.clone());
+                bodies.len() - 1
+            })),
+            (None, true) => {
+                bodies.push(format!("particle{i}"));
+                Some(bodies.len() - 1)
+            }
+            (None, false) => None,
+        };
+        placed.push(Placed {
+            species: s,
+            position: x,
+            body,
+        });
+    }
+    Ok((placed, bodies))
+}
+
+/// The observers: what needs what, and the defaults that follow from the scene.
+fn observe(
+    r: &mut Reader,
+    o: ObserveSection,
+    reference: Option<FluidReference>,
+    run: &Run,
+    l: [f64; 3],
+    forcing: Forcing,
+    has_bodies: bool,
+) -> Result<Observe, InputError> {
+    if let Some(m) = &o.msd {
+        if m.window / run.dt < 10.0 * o.every as f64 {
+            return Err(r.err(
+                "observe.msd.window",
+                &m.window.to_string(),
+                format!(
+                    "must span at least 10 samples (10 * observe.every * run.dt = {})",
+                    10.0 * o.every as f64 * run.dt
+                ),
+            ));
+        }
+    }
+    if let Some(g) = &o.rdf {
+        let half = l.iter().cloned().fold(f64::INFINITY, f64::min) / 2.0;
+        if g.r_max > half {
+            return Err(r.err(
+                "observe.rdf.r_max",
+                &g.r_max.to_string(),
+                format!("must be at most half the shortest box side ({half})"),
+            ));
+        }
+    }
+    let poiseuille = forcing.reverse_poiseuille_g().is_some();
+    let viscosity = o.viscosity.unwrap_or(poiseuille);
+    if viscosity && !poiseuille {
+        return Err(r.err(
+            "observe.viscosity",
+            "true",
+            "needs forcing.kind = \"reverse-poiseuille\"",
+        ));
+    }
+    let profile = match (o.profile, viscosity) {
+        (Some(p), _) => Some(p),
+        (None, true) => Some(sections::profile(r)?),
+        (None, false) => None,
+    };
+    if viscosity && profile.is_some_and(|(axis, _)| axis != 2) {
+        return Err(r.err(
+            "observe.profile.axis",
+            "",
+            "the viscosity fit needs the profile along z",
+        ));
+    }
+    let drag = o.drag.unwrap_or(has_bodies);
+    if drag && !has_bodies {
+        return Err(r.err(
+            "observe.drag",
+            "true",
+            "needs at least one frozen particle ([[particles]])",
+        ));
+    }
+    let streaming_velocity = o.streaming_velocity.unwrap_or(has_bodies);
+    if reference.is_some() && (!drag || !streaming_velocity) {
+        return Err(r.err(
+            "reference",
+            "",
+            "normalises the drag on a fixed particle: needs a frozen particle, observe.drag and observe.streaming_velocity",
+        ));
+    }
+    Ok(Observe {
+        every: o.every,
+        momentum: o.momentum,
+        drag,
+        streaming_velocity,
+        viscosity,
+        msd: o.msd,
+        rdf: o.rdf,
+        profile: profile.map(|(axis, bins)| Profile { axis, bins }),
+        reference,
+    })
+}

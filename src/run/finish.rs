@@ -1,0 +1,157 @@
+//! Finish: the final state, the headline numbers with their errors and wall time, the
+//! curves and the run's facts into the file; the target-error verdict and the results on
+//! rank 0's terminal.
+
+use super::report::{print_history, print_results, print_sections};
+use super::schedule::{Schedule, Stop};
+use super::setup::Sim;
+use super::{observers, state, Summary};
+use crate::comm::Transport;
+use crate::error::Failure;
+use crate::observe::Observer;
+use crate::output::RunOutput;
+use crate::timing::{self, Section};
+
+pub fn finish(
+    t: &dyn Transport,
+    quiet: bool,
+    mut sim: Sim,
+    mut schedule: Schedule,
+    stopped: Stop,
+) -> Result<Summary, Failure> {
+    sim.engine.timers.lap(Section::Other);
+    let loop_seconds = schedule.progress.elapsed();
+    let mut per_rank = Vec::new();
+    t.gather_f64(&sim.engine.timers.totals(), &mut per_rank);
+    let sections = timing::spread(&per_rank);
+    let steps_done = sim.engine.step - sim.start_step;
+    let rate = steps_done as f64 * sim.n_particles() as f64 / loop_seconds.max(1e-9);
+    let wall = schedule.wall(&sim);
+    schedule.progress.tick(
+        sim.engine.step,
+        &|| super::report::headline_text(&sim.observer),
+        true,
+    );
+    state::write_snapshot(t, &mut sim).map_err(Failure::Io)?;
+    let heads = sim.observer.headlines();
+    if let Some(out) = &sim.out {
+        let io = |r: Result<(), String>| r.map_err(Failure::Io);
+        let unconverged = sim.observer.unconverged();
+        for (name, e) in &heads {
+            io(out.result(name, e, wall, !unconverged.contains(name)))?;
+        }
+        io(state::record_history(&sim, wall))?;
+        io(write_curves(out, &sim.observer))?;
+        let f = &out.file;
+        io(f.set_attr_i64("/parameters", "final_step", sim.engine.step as i64))?;
+        io(f.set_attr_f64("/parameters", "particle_steps_per_second", rate))?;
+        for (name, s) in timing::NAMES.iter().zip(&sections) {
+            io(f.set_attr_f64("/parameters", &format!("seconds_{name}_max"), s[2]))?;
+        }
+        let status = match stopped {
+            Stop::Signal => "interrupted",
+            _ => "completed",
+        };
+        io(f.set_attr_str("/parameters", "status", status))?;
+        io(out.flush())?;
+        if let Some(rel) = sim.target {
+            io(f.set_attr_f64("/parameters", "target_error", rel))?;
+            io(f.set_attr_str("/parameters", "stopped_by", stopped.name()))?;
+        }
+    }
+    if let (Some(rel), true) = (sim.target, t.rank() == 0) {
+        println!("{}", target_line(&sim, rel, stopped));
+    }
+    if t.rank() == 0 && !quiet {
+        print_results(
+            &sim.scene,
+            &sim.observer,
+            &heads,
+            wall,
+            sim.n_free,
+            sim.engine.step,
+        );
+        let time = sim.engine.step as f64 * sim.engine.dt;
+        schedule.history.push((wall, time, heads.clone()));
+        print_history(&schedule.history);
+        println!(
+            "performance: {steps_done} steps in {loop_seconds:.2} s on {} rank(s): {rate:.3e} particle-steps/s, {} {}",
+            t.size(),
+            sim.engine.rebuilds,
+            if sim.engine.lowe_andersen().is_some() {
+                "Lowe-Andersen list builds"
+            } else {
+                "neighbour-list builds"
+            }
+        );
+        print_sections(&sections, t.size());
+    }
+    Ok(Summary {
+        headlines: heads,
+        wall_seconds: wall,
+        interrupted: stopped == Stop::Signal,
+    })
+}
+
+/// Whether `--target-error` was reached, by which numbers, and the worst of them.
+fn target_line(sim: &Sim, rel: f64, stopped: Stop) -> String {
+    let (_, worst) = observers::target_state(&sim.observer, rel);
+    let names: Vec<&str> = observers::targeted(&sim.observer)
+        .iter()
+        .map(|h| h.0)
+        .collect();
+    let worst = worst.map_or("no samples".into(), |(n, r)| {
+        format!("worst {n} at {r:.2e}")
+    });
+    let step = sim.engine.step;
+    match stopped {
+        Stop::Target => format!(
+            "target error {rel:e} reached at step {step} by every targeted number ({}; {worst})",
+            names.join(", ")
+        ),
+        Stop::Signal | Stop::Steps => {
+            let why = if stopped == Stop::Signal {
+                format!("interrupted at step {step}")
+            } else {
+                format!("run.steps = {} ran out first", sim.scene.run.steps)
+            };
+            format!(
+                "target error {rel:e} not reached: {why} ({worst}; targeted: {})",
+                names.join(", ")
+            )
+        }
+    }
+}
+
+fn write_curves(out: &RunOutput, ob: &Observer) -> Result<(), String> {
+    let f = &out.file;
+    if let (Some([z, rho, vx, vy, vz]), Some((axis, _))) = (ob.profile(), ob.spec.profile) {
+        let n = z.len();
+        f.write_f64("/profile/position", &z, &[n])?;
+        f.write_f64("/profile/density", &rho, &[n])?;
+        let v: Vec<f64> = (0..n).flat_map(|i| [vx[i], vy[i], vz[i]]).collect();
+        f.write_f64("/profile/velocity", &v, &[n, 3])?;
+        f.set_attr_i64("/profile", "axis", axis as i64)?;
+        f.set_attr_i64("/profile", "samples", ob.profile_samples as i64)?;
+        if let Some(res) = ob.poiseuille_residual() {
+            f.set_attr_f64("/profile", "poiseuille_amplitude", ob.amplitude.mean())?;
+            f.set_attr_f64("/profile", "poiseuille_rms_residual_over_umax", res)?;
+        }
+    }
+    if let Some(r) = &ob.rdf {
+        let (rr, g) = r.result();
+        f.write_f64("/rdf/r", &rr, &[rr.len()])?;
+        f.write_f64("/rdf/g", &g, &[g.len()])?;
+        f.set_attr_i64("/rdf", "samples", r.samples as i64)?;
+    }
+    if let Some(m) = &ob.msd {
+        let (tt, msd) = m.curve();
+        f.write_f64("/msd/time", &tt, &[tt.len()])?;
+        f.write_f64("/msd/msd", &msd, &[msd.len()])?;
+        let (a, b) = m.fit_window();
+        f.set_attr_f64("/msd", "fit_from", a)?;
+        f.set_attr_f64("/msd", "fit_to", b)?;
+        f.set_attr_i64("/msd", "windows", m.n_curves as i64)?;
+    }
+    Ok(())
+}

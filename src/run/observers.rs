@@ -1,0 +1,101 @@
+//! What the scene asks to observe, as the observers' spec, and which headline numbers a
+//! target error applies to.
+
+use crate::config::{self, Scene};
+use crate::observe::stokes::{MomentumRelaxation, StokesReference};
+use crate::observe::{ObserveSpec, Observer};
+use crate::stats::Estimate;
+
+/// Headline numbers a target error applies to: not the transverse drag components (zero
+/// on average), and not the measured drag when the single-particle numbers use the balance.
+pub fn targeted(ob: &Observer) -> Vec<(&'static str, Estimate)> {
+    let balance = ob.spec.stokes.is_some_and(|s| s.force.is_some());
+    ob.headlines()
+        .into_iter()
+        .filter(|(n, _)| *n != "drag_y" && *n != "drag_z" && !(balance && *n == "drag_x"))
+        .collect()
+}
+
+/// The targeted number furthest from `rel` (name, relative error), and whether all reach it
+/// with enough independent samples for the error to be trusted.
+pub fn target_state(ob: &Observer, rel: f64) -> (bool, Option<(&'static str, f64)>) {
+    let mut worst: Option<(&'static str, f64)> = None;
+    let mut all = ob.samples >= 64;
+    for (name, e) in targeted(ob) {
+        let r = if e.mean != 0.0 && e.stderr.is_finite() {
+            (e.stderr / e.mean).abs()
+        } else {
+            f64::INFINITY
+        };
+        all &= r <= rel && e.n_eff >= 10.0;
+        if worst.is_none_or(|w| r > w.1) {
+            worst = Some((name, r));
+        }
+    }
+    (all, worst)
+}
+
+pub fn spec(scene: &Scene, n_free: usize) -> ObserveSpec {
+    let ob = &scene.observe;
+    ObserveSpec {
+        every: ob.every,
+        first: scene.run.equilibrate,
+        dt: scene.run.dt,
+        kt: scene.kt,
+        n_bodies: scene.bodies.len(),
+        momentum: ob.momentum,
+        drag: ob.drag,
+        streaming: ob.streaming_velocity,
+        profile: ob.profile.as_ref().map(|p| (p.axis, p.bins)),
+        viscosity: if ob.viscosity {
+            scene.forcing.reverse_poiseuille_g().map(|g| {
+                (
+                    g,
+                    n_free as f64 / scene.box_length.iter().product::<f64>(),
+                    scene.rc,
+                )
+            })
+        } else {
+            None
+        },
+        msd: ob.msd.as_ref().map(|m| (m.window, m.origins, m.fit_from)),
+        rdf: ob.rdf.as_ref().map(|r| (r.r_max, r.bins, r.every)),
+        stokes: ob.reference.as_ref().map(|r| StokesReference {
+            mu: (r.viscosity, r.viscosity_err),
+            r_se: (r.stokes_einstein_radius, r.stokes_einstein_radius_err),
+            rho: scene.density * scene.species[0].mass,
+            length: scene.box_length[0],
+            force: r.balance.then(|| total_body_force_x(scene)),
+        }),
+        relaxation: relaxation(scene),
+    }
+}
+
+/// The streaming velocity's momentum relaxation: frozen bodies in a uniformly driven fluid.
+fn relaxation(scene: &Scene) -> Option<MomentumRelaxation> {
+    let force = total_body_force_x(scene);
+    let ob = &scene.observe;
+    let driven = force != 0.0 && scene.forcing.reverse_poiseuille_g().is_none();
+    (ob.streaming_velocity && driven && !scene.bodies.is_empty()).then(|| MomentumRelaxation {
+        force,
+        mass: free_total(scene, |s| s.mass),
+        kt: scene.kt,
+    })
+}
+
+/// Total body force along x on the free particles: the mean drag in a steady state.
+pub fn total_body_force_x(scene: &Scene) -> f64 {
+    free_total(scene, |s| s.body_force[0])
+}
+
+/// Sum of a species property over the free particles: the fluid, then the placed ones.
+fn free_total(scene: &Scene, of: impl Fn(&config::Species) -> f64) -> f64 {
+    of(&scene.species[0]) * scene.n_fluid() as f64
+        + scene
+            .particles
+            .iter()
+            .map(|p| &scene.species[p.species])
+            .filter(|s| !s.frozen)
+            .map(of)
+            .sum::<f64>()
+}
