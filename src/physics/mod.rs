@@ -1,6 +1,8 @@
 //! Physics kernels: pair forces, the pair loop, external forces, the integrator and the
 //! initial state. Nothing here calls MPI or reads TOML.
 
+#[cfg(test)]
+mod contract;
 pub mod external;
 pub mod init;
 pub mod integrator;
