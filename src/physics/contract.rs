@@ -396,7 +396,7 @@ fn one_rank(c: &Config, x: &[[f64; 3]], dec: &Decomposition) -> (Particles, Halo
     }
     let per = dec.ncy * dec.ncz;
     let column = |cx: usize| (s.count[cx * per] as usize, s.count[(cx + 1) * per] as usize);
-    let mut halo = Halo::default();
+    let mut halo = Halo::new(p.extra_stride);
     halo.borders(&LocalTransport, &mut p, column(1), column(dec.ncx));
     (p, halo, cell_of)
 }
