@@ -143,7 +143,11 @@ fn check_refuses_a_lowe_andersen_grid_too_coarse_for_the_rank_count() {
     let s = scene.to_str().unwrap();
     let o = out.to_str().unwrap();
     run_ok(2, &[s, "--check", "--output", o]);
-    expect_input_error(4, &[s, "--check", "--output", o], &["'box.length'", "use at most"]);
+    expect_input_error(
+        4,
+        &[s, "--check", "--output", o],
+        &["'box.length'", "use at most"],
+    );
 }
 
 #[test]
