@@ -1,4 +1,5 @@
-//! Progress on rank 0: a self-overwriting line on a terminal, plain lines otherwise.
+//! Progress on rank 0: a self-overwriting line on a terminal, plain lines otherwise; every
+//! `output.progress_every` steps, or by the clock when that is 0.
 
 use std::io::{IsTerminal, Write};
 use std::time::Instant;
@@ -10,11 +11,15 @@ pub struct Progress {
     interval: f64,
     first_step: u64,
     total: u64,
+    /// Print every this many steps (0: by the clock).
+    every: u64,
+    /// The step of the last line, so the final forced line is not a repeat.
+    printed: Option<u64>,
     pub enabled: bool,
 }
 
 impl Progress {
-    pub fn new(first_step: u64, total: u64, enabled: bool) -> Self {
+    pub fn new(first_step: u64, total: u64, every: u64, enabled: bool) -> Self {
         let tty = std::io::stderr().is_terminal();
         Progress {
             start: Instant::now(),
@@ -23,6 +28,8 @@ impl Progress {
             interval: if tty { 0.5 } else { 10.0 },
             first_step,
             total,
+            every,
+            printed: None,
             enabled,
         }
     }
@@ -36,9 +43,18 @@ impl Progress {
         if !self.enabled {
             return false;
         }
-        if !force && self.last.elapsed().as_secs_f64() < self.interval {
+        let due = if self.every > 0 {
+            step.is_multiple_of(self.every)
+        } else {
+            self.last.elapsed().as_secs_f64() >= self.interval
+        };
+        if (!force && !due) || self.printed == Some(step) {
+            if force && self.tty {
+                let _ = writeln!(std::io::stderr());
+            }
             return false;
         }
+        self.printed = Some(step);
         self.last = Instant::now();
         let el = self.elapsed();
         let done = step.saturating_sub(self.first_step) as f64;

@@ -121,9 +121,7 @@ impl Halo {
             (&mut self.send_right, last_col),
         ] {
             buf.clear();
-            for i in range.0..range.1 {
-                self.ghost.pack(p, i, None, buf);
-            }
+            self.ghost.pack_range(p, range, buf);
         }
         t.shift(
             &self.send_left,
@@ -132,13 +130,9 @@ impl Halo {
             &mut self.recv_right,
         );
         let a = p.n_total();
-        for r in self.recv_left.chunks_exact(self.ghost.width) {
-            self.ghost.push_ghost(r, p);
-        }
+        self.ghost.push_ghosts(&self.recv_left, p);
         let b = p.n_total();
-        for r in self.recv_right.chunks_exact(self.ghost.width) {
-            self.ghost.push_ghost(r, p);
-        }
+        self.ghost.push_ghosts(&self.recv_right, p);
         self.ghosts_left = (a, b);
         self.ghosts_right = (b, p.n_total());
     }

@@ -259,15 +259,41 @@ pub fn apply_set(root: &mut toml::Table, assignment: &str) -> Result<(), InputEr
     let parts: Vec<&str> = key.split('.').collect();
     let mut table = root;
     for p in &parts[..parts.len() - 1] {
+        // `name[i]`: entry i of an array of tables, which must exist.
+        let (name, index) = match p.split_once('[') {
+            Some((n, rest)) => match rest.strip_suffix(']').map(str::parse::<usize>) {
+                Some(Ok(i)) => (n, Some(i)),
+                _ => {
+                    return Err(bad(
+                        "expected key.path=value, with name[index] for an entry",
+                    ))
+                }
+            },
+            None => (*p, None),
+        };
         let entry = table
-            .entry(p.to_string())
+            .entry(name.to_string())
             .or_insert_with(|| Value::Table(Default::default()));
+        let entry = match (index, entry) {
+            (None, e) => e,
+            (Some(i), Value::Array(a)) => match a.get_mut(i) {
+                Some(e) => e,
+                None => return Err(bad(&format!("there is no entry {i} of [[{name}]]"))),
+            },
+            (Some(_), _) => return Err(bad(&format!("{name} is not an array of tables"))),
+        };
         table = match entry {
             Value::Table(t) => t,
             _ => return Err(bad("a parent of this key is not a table")),
         };
     }
-    table.insert(parts[parts.len() - 1].to_string(), value);
+    let leaf = parts[parts.len() - 1];
+    if leaf.contains('[') {
+        return Err(bad(
+            "an entry of an array of tables is set key by key: name[index].key=value",
+        ));
+    }
+    table.insert(leaf.to_string(), value);
     Ok(())
 }
 
@@ -295,6 +321,23 @@ mod tests {
         assert_eq!(r.vec3("box.length", None).unwrap(), [20.0; 3]);
         assert_eq!(r.string("thermostat.kind", None).unwrap(), "dpd");
         assert!(apply_set(&mut t, "nokey").is_err());
+    }
+
+    /// `name[i].key` reaches entry i of an array of tables; a missing entry is an error,
+    /// not a new key that nothing reads.
+    #[test]
+    fn set_reaches_entries_of_arrays_of_tables() {
+        let mut t: toml::Table = "[[particles]]\nposition = [1, 1, 1]\n".parse().unwrap();
+        apply_set(&mut t, "particles[0].position=[2,5,5]").unwrap();
+        let mut r = Reader::new("s", &t);
+        assert_eq!(
+            r.vec3("particles[0].position", None).unwrap(),
+            [2.0, 5.0, 5.0]
+        );
+        let e = apply_set(&mut t, "particles[1].position=[2,5,5]").unwrap_err();
+        assert!(e.rule.contains("no entry 1 of [[particles]]"), "{e}");
+        assert!(apply_set(&mut t, "particles[x].position=1").is_err());
+        assert!(apply_set(&mut t, "particles[0]=1").is_err());
     }
 
     #[test]

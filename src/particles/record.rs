@@ -116,12 +116,17 @@ pub struct Layout {
     pub usage: Use,
     /// (field, offset, words) in record order.
     fields: Vec<(Field, usize, usize)>,
+    /// Offset of each field by `Field as usize` ([`ABSENT`] when the record lacks it).
+    offsets: [usize; SCHEMA.len()],
     pub width: usize,
 }
+
+const ABSENT: usize = usize::MAX;
 
 impl Layout {
     pub fn new(usage: Use, extra_stride: usize) -> Self {
         let mut fields = Vec::new();
+        let mut offsets = [ABSENT; SCHEMA.len()];
         let mut width = 0;
         for s in SCHEMA.iter().filter(|s| s.part_of(usage)) {
             let words = if s.field == Field::Extra {
@@ -131,12 +136,14 @@ impl Layout {
             };
             if words > 0 {
                 fields.push((s.field, width, words));
+                offsets[s.field as usize] = width;
                 width += words;
             }
         }
         Layout {
             usage,
             fields,
+            offsets,
             width,
         }
     }
@@ -153,11 +160,10 @@ impl Layout {
     }
 
     /// First word of `field`, if the record has it.
+    #[inline]
     pub fn offset(&self, field: Field) -> Option<usize> {
-        self.fields
-            .iter()
-            .find(|(f, _, _)| *f == field)
-            .map(|&(_, o, _)| o)
+        let o = self.offsets[field as usize];
+        (o != ABSENT).then_some(o)
     }
 
     /// A 3-vector field of `row` (zero when the record lacks it).
@@ -192,6 +198,14 @@ impl Layout {
         }
     }
 
+    /// Appends the records of particles `range` (no build positions: not for checkpoints).
+    pub fn pack_range(&self, p: &Particles, range: (usize, usize), out: &mut Vec<f64>) {
+        out.reserve(self.width * (range.1 - range.0));
+        for i in range.0..range.1 {
+            self.pack(p, i, None, out);
+        }
+    }
+
     /// Appends `row` as an owned particle. Fields the record lacks start as: body none,
     /// v~ = v (the next first half sets it), f = 0 (recomputed), image 0, payload none (stride 0).
     pub fn push_owned(&self, row: &[f64], p: &mut Particles) {
@@ -218,13 +232,22 @@ impl Layout {
         );
     }
 
-    /// Appends `row` as a ghost (after the owned particles): the ghost fields only.
-    pub fn push_ghost(&self, row: &[f64], p: &mut Particles) {
-        p.id.push(self.id(row));
-        p.species.push(self.species(row));
-        p.body.push(self.body(row));
-        p.x.push(self.vec3(row, Field::X));
-        p.vt.push([0.0; 3]);
+    /// Appends the records in `rows` as ghosts (after the owned particles): the ghost
+    /// fields only.
+    pub fn push_ghosts(&self, rows: &[f64], p: &mut Particles) {
+        let n = rows.len() / self.width;
+        p.id.reserve(n);
+        p.species.reserve(n);
+        p.body.reserve(n);
+        p.x.reserve(n);
+        p.vt.reserve(n);
+        for row in rows.chunks_exact(self.width) {
+            p.id.push(self.id(row));
+            p.species.push(self.species(row));
+            p.body.push(self.body(row));
+            p.x.push(self.vec3(row, Field::X));
+            p.vt.push([0.0; 3]);
+        }
     }
 
     pub fn id(&self, row: &[f64]) -> u32 {

@@ -45,7 +45,12 @@ pub struct Schedule {
 impl Schedule {
     pub fn new(sim: &Sim, quiet: bool, rank0: bool) -> Self {
         Schedule {
-            progress: Progress::new(sim.start_step, sim.scene.run.steps, rank0 && !quiet),
+            progress: Progress::new(
+                sim.start_step,
+                sim.scene.run.steps,
+                sim.scene.output.progress_every,
+                rank0 && !quiet,
+            ),
             history: Vec::new(),
             last_history_samples: 0,
             last_target_check: 0,
