@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Benchmark: inputs/bench.toml (fluid 6, 20^3 box, 24,000 particles, dt = 0.01, temperature
 # only) and inputs/bench-la.toml (the same box with the Lowe-Andersen thermostat of fluid 1)
-# on 1 and 2 ranks; prints particle-steps per second, the parallel efficiency and the cost of
-# a Lowe-Andersen step relative to a DPD step.
+# on 1 and 2 ranks; prints particle-steps per second, the parallel efficiency, the cost of
+# a Lowe-Andersen step relative to a DPD step, and an md5 of each final state.
 #   scripts/bench.sh            # 2000 steps each
 #   STEPS=500 REPEAT=1 scripts/bench.sh
 # Each case runs REPEAT times (default 3), interleaved; the best run counts, since this
@@ -104,6 +104,13 @@ state() {
         h5dump -m %.17g -d "/particles/all/$d/value" "$1" | tail -n +3
     done
 }
+# A fingerprint of each final state (the first 8 hex digits of the md5 of the dump above), so
+# that runs of different commits can be compared bit for bit from this output alone.
+for scene in bench bench-la; do
+    for n in 1 2; do
+        echo "$scene, ranks $n, $steps steps: final state md5 $(state "$tmp/$scene$n.h5" | md5sum | cut -c1-8) (h5dump -m %.17g of /particles/all/{position,velocity}/value)"
+    done
+done
 for scene in bench bench-la; do
     if cmp -s <(state "$tmp/${scene}1.h5") <(state "$tmp/${scene}2.h5"); then
         echo "$scene: final positions and velocities on 1 and 2 ranks identical to the bit"

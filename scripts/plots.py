@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""PNG plots of dpd-par HDF5 output; run it through scripts/plots.sh, which provides the venv.
+"""PNG plots of dpd-par HDF5 output; run it through scripts/plots.sh, which provides the venv
+(scripts/pyenv.sh --plots).
 
 For each FILE.h5, one plot per kind of data it holds (a missing group skips that plot):
   <stem>-rdf.png            g(r) against r / R_SE (Pan et al., PRE 78, 046706 (2008), Fig. 1)
@@ -22,6 +23,10 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from dpdpar_analysis import physics  # noqa: E402
+from dpdpar_analysis.constants import FULL_SLIP_CS, STOKES_CS  # noqa: E402
 
 
 def result(f, name):
@@ -62,7 +67,7 @@ def stokes_einstein_radius(f, sc, given):
         return float(ds[()]), "from the file"
     mu, d = result(f, "viscosity"), result(f, "diffusion")
     if mu and d:
-        return sc.get("kt", 1.0) / (6 * math.pi * mu[0] * d[0]), r"$k_BT/6\pi\mu D$"
+        return physics.stokes_einstein_radius(mu[0], d[0], sc.get("kt", 1.0)), r"$k_BT/6\pi\mu D$"
     return None, None
 
 
@@ -225,9 +230,9 @@ def plot_fig2(path, args):
     lo = min(1e-3, re.min() / 1.5) if re.size else 1e-3
     hi = max(1.0, re.max() * 1.5) if re.size else 1.0
     x = np.geomspace(lo, hi, 200)
-    ax.axhline(6, color="k", lw=1, label=r"Stokes (no slip), $C_s = 6$")
-    ax.axhline(4, color="k", lw=1, ls="--", label=r"full slip, $C_s = 4$")
-    ax.plot(x, 6 * (1 + 3 * x / 16), "k-.", lw=1, label=r"Oseen, $C_s = 6(1 + 3Re/16)$")
+    ax.axhline(STOKES_CS, color="k", lw=1, label=r"Stokes (no slip), $C_s = 6$")
+    ax.axhline(FULL_SLIP_CS, color="k", lw=1, ls="--", label=r"full slip, $C_s = 4$")
+    ax.plot(x, physics.oseen_cs(x), "k-.", lw=1, label=r"Oseen, $C_s = 6(1 + 3Re/16)$")
     ax.set_xscale("log")
     ax.set_xlim(lo, hi)
     ax.set_xlabel("Re")
@@ -246,7 +251,7 @@ def plot_fig2_pe(rows, column, path, args):
         sel = [r for r in rows if int(r["fluid"]) == fluid]
         ax.errorbar(column(sel, "pe"), column(sel, "cs"), yerr=column(sel, "cs_err"),
                     fmt="osD^v<>p*"[k % 9], ms=5, capsize=2, ls="none", label=f"fluid {fluid}")
-    ax.axhline(6, color="k", lw=1, label=r"Stokes (no slip), $C_s = 6$")
+    ax.axhline(STOKES_CS, color="k", lw=1, label=r"Stokes (no slip), $C_s = 6$")
     ax.set_xscale("log")
     ax.set_xlabel("Pe = Re Sc (Eq. 13)")
     ax.set_ylabel(r"$C_s = F_D / (\pi \mu R_{SE} U_\infty)$ (Eq. 10)")

@@ -10,6 +10,7 @@ trap 'rm -f "$log"' EXIT
 status=0
 cargo test --release -- --test-threads=2 "$@" 2>&1 | tee "$log" || status=$?
 # The reproduction scripts in their short modes: the pipelines run and write their tables.
+# Their analysis runs in the venv of scripts/pyenv.sh (target/py-venv: numpy, h5py).
 scripts_dir="$(mktemp -d)"
 trap 'rm -f "$log"; rm -rf "$scripts_dir"' EXIT
 short() { # name, then the command
@@ -34,6 +35,9 @@ if cargo clippy --version > /dev/null 2>&1; then
 else
     echo "cargo clippy not installed: lint check skipped"
 fi
+t0="$(date +%s)"
+short "analysis venv (scripts/pyenv.sh)" bash scripts/pyenv.sh
+echo "analysis venv ready in $(($(date +%s) - t0)) s"
 short "table2.sh --quick" env OUT="$scripts_dir/table2" FLUIDS="1 6" bash scripts/table2.sh --quick --checks 6
 short "fig2.sh --quick" env OUT="$scripts_dir/fig2" POINTS="2:0.02:0.05 6:0.5:0.05" NO_PLOTS=1 \
     TABLE2="$scripts_dir/table2/table2.csv" bash scripts/fig2.sh --quick
@@ -54,18 +58,24 @@ short "table2.sh and fig2.sh at DT" bash -c '
     [ "$rc" = 2 ] && grep -q "has fluid 6 at dt = 0.01, the runs use dt = 0.005" "$1/wrong-dt.err"
 ' _ "$scripts_dir"
 # fig2_reference.py with a row's own reference gives that row back (to the log's rounding),
-# for a fresh fig2.sh CSV and for the archived rows of data/ (which lack the derived columns).
+# for a fresh fig2.sh CSV and for the archived rows of data/ (which lack the derived columns);
+# the columns are read by name.
 short "fig2_reference.py" bash -c '
     set -e
-    same() { # CSV fluid
-        read -r mu mue r re < <(awk -F, -v f="$2" "\$1 == f { print \$18, \$19, \$16, \$17; exit }" "$1")
-        python3 scripts/fig2_reference.py "$1" "$d/reref.csv" "$2" "$mu" "$mue" "$r" "$re"
-        paste -d, <(awk -F, -v f="$2" "\$1 == f { print \$6 }" "$1") <(awk -F, -v f="$2" "\$1 == f { print \$6 }" "$d/reref.csv") |
-            awk -F, "{ d = \$1 - \$2; if (d < 0) d = -d; if (d > 1e-3 * \$1) bad = 1 } END { exit bad }"
-    }
-    d="$1"
-    same "$d/fig2/fig2.csv" 2
-    same data/fig2-v7d.csv 5
+    . scripts/pyenv.sh
+    for c in "$1/fig2/fig2.csv:2" data/fig2-v7d.csv:5; do
+        "$PY" -c "
+import csv, subprocess, sys
+src, fluid, dst = sys.argv[1:]
+rows = [r for r in csv.DictReader(open(src)) if r[\"fluid\"] == fluid]
+ref = [rows[0][k] for k in (\"mu\", \"mu_err\", \"r_se\", \"r_se_err\")]
+subprocess.run([sys.executable, \"scripts/fig2_reference.py\", src, dst, fluid] + ref, check=True)
+new = [r for r in csv.DictReader(open(dst)) if r[\"fluid\"] == fluid]
+assert len(new) == len(rows) > 0
+for a, b in zip(rows, new):
+    assert abs(float(a[\"cs\"]) - float(b[\"cs\"])) <= 1e-3 * float(a[\"cs\"]), (a[\"cs\"], b[\"cs\"])
+" "${c%%:*}" "${c##*:}" "$1/reref.csv"
+    done
 ' _ "$scripts_dir"
 # Table III's error (fig2.sh): two runs with R_S = R_SE = 0.2, each 1 % statistical error and
 # 1 % in R_SE. From two fluids the references' parts add in quadrature (1.0 %); from one
@@ -87,6 +97,22 @@ short "fig2.sh Table III errors" bash -c '
     env OUT="$d/t3-archive" MERGE=data/fig2-v7d.csv NO_PLOTS=1 bash scripts/fig2.sh > /dev/null
     grep -q "^| < 0.01 | 6 | " "$d/t3-archive/table3.md"
 ' _ "$scripts_dir"
+# MDAnalysis 2.x, the most used Python reader of H5MD, opens the snapshots: every frame's
+# positions and box as h5py reads them. Its venv (target/mda-venv, about a minute to install,
+# reused after) is optional: where pip cannot install it, the check is skipped.
+t0="$(date +%s)"
+if mda_py="$(bash scripts/pyenv.sh --mda 2> "$scripts_dir/mda-venv.log")"; then
+    echo "MDAnalysis venv ready in $(($(date +%s) - t0)) s"
+    short "H5MD opens in MDAnalysis" bash -c '
+        set -e
+        target/release/dpd-par inputs/equilibrium.toml --steps 20 --set output.snapshot_every=10 \
+            --output "$1/mda.h5" > "$1/mda.log"
+        PYTHONPATH=scripts "$2" -m dpdpar_analysis.mda_check "$1/mda.h5"
+    ' _ "$scripts_dir" "$mda_py"
+else
+    echo "MDAnalysis could not be installed: H5MD check skipped"
+    tail -3 "$scripts_dir/mda-venv.log"
+fi
 passed="$(awk '/^test result:/ { for (i = 1; i <= NF; i++) if ($i ~ /^passed;?$/) s += $(i-1) } END { print s + 0 }' "$log")"
 failed="$(awk '/^test result:/ { for (i = 1; i <= NF; i++) if ($i ~ /^failed;?$/) s += $(i-1) } END { print s + 0 }' "$log")"
 echo "tests: $passed passed, $failed failed"
