@@ -36,7 +36,7 @@ else
     echo "cargo clippy not installed: lint check skipped"
 fi
 t0="$(date +%s)"
-short "analysis venv (scripts/pyenv.sh)" bash scripts/pyenv.sh
+short "analysis venv" bash scripts/pyenv.sh
 echo "analysis venv ready in $(($(date +%s) - t0)) s"
 short "table2.sh --quick" env OUT="$scripts_dir/table2" FLUIDS="1 6" bash scripts/table2.sh --quick --checks 6
 short "fig2.sh --quick" env OUT="$scripts_dir/fig2" POINTS="2:0.02:0.05 6:0.5:0.05" NO_PLOTS=1 \
