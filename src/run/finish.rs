@@ -46,7 +46,9 @@ pub fn finish(
         io(f.set_attr_i64("/parameters", "final_step", sim.engine.step as i64))?;
         io(f.set_attr_f64("/parameters", "particle_steps_per_second", rate))?;
         for (name, s) in timing::NAMES.iter().zip(&sections) {
-            io(f.set_attr_f64("/parameters", &format!("seconds_{name}_max"), s[2]))?;
+            for (stat, v) in ["min", "mean", "max"].iter().zip(s) {
+                io(f.set_attr_f64("/parameters", &format!("seconds_{name}_{stat}"), *v))?;
+            }
         }
         let status = match stopped {
             Stop::Signal => "interrupted",
