@@ -4,9 +4,9 @@
 //! Each call of [`Engine::step`] advances t -> t + dt. Items marked *(to come)* name where
 //! the features of later issues go; nothing runs there yet.
 //! 1. **integrate, first half**: x += dt v + dt^2/2 f/m; v~ = v + lambda dt f/m; v += dt/2 f/m;
-//!    *(to come)* **walls**: particles that crossed a wall in this move are reflected
-//!    (bounce-back or specular) at the crossing point, and the momentum they give the wall is
-//!    its drag;
+//!    **walls** (when the scene has them): free particles that crossed a wall's surface in
+//!    this move are reflected (bounce-back or specular) at the crossing point, and the
+//!    momentum they give the wall is its drag (`physics/walls.rs`);
 //! 2. **wrap** positions into the box, counting images;
 //! 3. **decide** (one max-reduction) whether any particle moved more than skin/2 since the
 //!    neighbour list was built; if so, **rebuild**:
@@ -55,6 +55,7 @@ use crate::physics::pair::{Conservative, Dpd, Linear, PairForce, Power, QuarterP
 use crate::physics::pair_loop::{
     accumulate, CellList, NeighborList, Overflow, PairScratch, PairTables, FORCE_SCALE,
 };
+use crate::physics::walls::Walls;
 use crate::rng::PairRng;
 use crate::timing::{Section, Timers};
 
@@ -137,6 +138,8 @@ pub struct Engine {
     pub rebuilds: u64,
     pub fault: Option<Fault>,
     la: Option<LoweState>,
+    /// Planar walls normal to z (reflection after the first half), when the scene has them.
+    pub walls: Option<Walls>,
     /// Wall time per section of the step; the driver charges its own work to `Other`.
     pub timers: Timers,
 }
@@ -200,6 +203,7 @@ impl Engine {
             rebuilds: 0,
             fault: None,
             la: None,
+            walls: None,
             timers: Timers::default(),
         }
     }
@@ -319,8 +323,19 @@ impl Engine {
 
     /// One full step t -> t + dt (see the module doc for the order).
     pub fn step(&mut self, t: &dyn Transport) {
+        if let Some(w) = &mut self.walls {
+            w.before_move(&self.p);
+        }
         self.integrator
             .first_half(&mut self.p, &self.species.inv_mass, &self.species.frozen);
+        if let Some(w) = &mut self.walls {
+            w.reflect(
+                &mut self.p,
+                &self.species.frozen,
+                &self.species.mass,
+                self.dt,
+            );
+        }
         for i in 0..self.p.n_local {
             self.bx.wrap(&mut self.p.x[i], &mut self.p.image[i]);
         }

@@ -76,36 +76,7 @@ fn lowe_andersen_restart_on_another_rank_count_is_byte_identical() {
     let scene = scene.to_str().unwrap();
     let full = dir.join("full.h5");
     run_ok(2, &[scene, "--quiet", "--output", full.to_str().unwrap()]);
-    let ckpt = dir.join("state.checkpoint.h5");
-    let ck = format!("output.checkpoint={:?}", ckpt.to_str().unwrap());
-    let first = dir.join("first.h5");
-    run_ok(
-        3,
-        &[
-            scene,
-            "--quiet",
-            "--steps",
-            "400",
-            "--set",
-            "output.checkpoint_every=400",
-            "--set",
-            &ck,
-            "--output",
-            first.to_str().unwrap(),
-        ],
-    );
-    let second = dir.join("second.h5");
-    run_ok(
-        1,
-        &[
-            scene,
-            "--quiet",
-            "--restart",
-            ckpt.to_str().unwrap(),
-            "--output",
-            second.to_str().unwrap(),
-        ],
-    );
+    let second = run_split(&dir, scene, 400, 3, 1);
     let (a, b) = (final_state_bits(&full), final_state_bits(&second));
     assert!(a.0 == b.0, "positions differ after restart");
     assert!(a.1 == b.1, "velocities differ after restart");

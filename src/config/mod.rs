@@ -96,6 +96,38 @@ pub struct Thermostat {
     pub frozen_own_mass: bool,
 }
 
+/// `walls.reflection`: what a particle that crossed a wall's surface in a step does.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Reflection {
+    /// v -> 2 U_w - v: no slip on average.
+    BounceBack,
+    /// Only the normal component reversed.
+    Specular,
+}
+
+/// `walls.boundary`: how the fluid beyond the surface is made up for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum WallBoundary {
+    /// Frozen layers of the equilibrated fluid, nothing more.
+    Particles,
+}
+
+/// Two planar walls normal to z, at z = 0 and z = box.length[2]; x and y stay periodic.
+#[derive(Clone, Debug, Serialize)]
+pub struct Walls {
+    pub boundary: WallBoundary,
+    /// Tangential velocities of the lower and upper wall.
+    pub lower_velocity: [f64; 3],
+    pub upper_velocity: [f64; 3],
+    pub reflection: Reflection,
+    /// Thickness of each frozen layer beyond the surface (at least rc).
+    pub thickness: f64,
+    /// Steps of the bulk run whose particles become the frozen layers.
+    pub equilibrate: u64,
+}
+
 #[derive(Clone, Debug, Serialize)]
 pub struct Run {
     pub dt: f64,
@@ -184,6 +216,7 @@ pub struct Scene {
     pub initial_velocity: [f64; 3],
     #[serde(rename = "reverse_poiseuille_g", serialize_with = "forcing_as_g")]
     pub forcing: Forcing,
+    pub walls: Option<Walls>,
     pub run: Run,
     pub output: Output,
     pub observe: Observe,
@@ -259,6 +292,7 @@ fn read_scene(r: &mut Reader) -> Result<Scene, InputError> {
         output: sections::output(r)?,
         observe: sections::observe(r)?,
         reference: sections::reference(r)?,
+        walls: sections::walls(r)?,
         fluid,
     };
     validate::scene(r, s)

@@ -4,7 +4,8 @@
 
 use super::reader::Reader;
 use super::{
-    FluidReference, InputError, Msd, Noise, Output, Rdf, Run, Species, Thermostat, ThermostatKind,
+    FluidReference, InputError, Msd, Noise, Output, Rdf, Reflection, Run, Species, Thermostat,
+    ThermostatKind, WallBoundary, Walls,
 };
 
 /// `[fluid]`: the free fluid (species 0) and the units it sets.
@@ -319,5 +320,47 @@ pub fn reference(r: &mut Reader) -> Result<Option<FluidReference>, InputError> {
         stokes_einstein_radius_err: r
             .non_negative("reference.stokes_einstein_radius_err", Some(0.0))?,
         balance: r.choice("reference.drag", "balance", &["balance", "measured"])? == "balance",
+    }))
+}
+
+/// `[walls]`; the rules against the box and the fluid are the validation's.
+pub fn walls(r: &mut Reader) -> Result<Option<Walls>, InputError> {
+    if !r.has("walls") {
+        return Ok(None);
+    }
+    // FBC and EBC come next; until then "particles" is the one boundary.
+    r.choice("walls.boundary", "particles", &["particles"])?;
+    let boundary = WallBoundary::Particles;
+    let velocity = |r: &mut Reader, key: &str| -> Result<[f64; 3], InputError> {
+        let u = r.vec3(key, Some([0.0; 3]))?;
+        if u[2] != 0.0 {
+            return Err(r.err(
+                key,
+                &format!("{u:?}"),
+                "a wall moves in its own plane: the z component must be 0",
+            ));
+        }
+        Ok(u)
+    };
+    let lower_velocity = velocity(r, "walls.lower_velocity")?;
+    let upper_velocity = velocity(r, "walls.upper_velocity")?;
+    let reflection = match r
+        .choice(
+            "walls.reflection",
+            "bounce-back",
+            &["bounce-back", "specular"],
+        )?
+        .as_str()
+    {
+        "specular" => Reflection::Specular,
+        _ => Reflection::BounceBack,
+    };
+    Ok(Some(Walls {
+        boundary,
+        lower_velocity,
+        upper_velocity,
+        reflection,
+        thickness: r.positive("walls.thickness", Some(1.2))?,
+        equilibrate: r.u64("walls.equilibrate", Some(1000))?,
     }))
 }

@@ -6,7 +6,7 @@ use super::reader::Reader;
 use super::sections::{self, FluidSection, ObserveSection, PlacedEntry};
 use super::{
     FluidReference, Forcing, InputError, Observe, Output, Placed, Profile, Run, Scene, Species,
-    Thermostat, ThermostatKind,
+    Thermostat, ThermostatKind, Walls,
 };
 
 /// Every section as its reader returned it.
@@ -21,6 +21,7 @@ pub struct Sections {
     pub output: Output,
     pub observe: ObserveSection,
     pub reference: Option<FluidReference>,
+    pub walls: Option<Walls>,
 }
 
 pub fn scene(r: &mut Reader, s: Sections) -> Result<Scene, InputError> {
@@ -45,6 +46,9 @@ pub fn scene(r: &mut Reader, s: Sections) -> Result<Scene, InputError> {
         Some(g) => Forcing::ReversePoiseuille { g },
         None => Forcing::None,
     };
+    if let Some(w) = &s.walls {
+        walls_fit(r, w, rc, forcing, th, &s.observe)?;
+    }
     let observe = observe(
         r,
         s.observe,
@@ -53,6 +57,7 @@ pub fn scene(r: &mut Reader, s: Sections) -> Result<Scene, InputError> {
         box_length,
         forcing,
         !bodies.is_empty(),
+        s.walls.is_some(),
     )?;
     Ok(Scene {
         box_length,
@@ -65,10 +70,51 @@ pub fn scene(r: &mut Reader, s: Sections) -> Result<Scene, InputError> {
         thermostat: s.thermostat,
         initial_velocity: s.fluid.initial_velocity,
         forcing,
+        walls: s.walls,
         run: s.run,
         output: s.output,
         observe,
     })
+}
+
+/// Walls: layers at least rc thick, and nothing that assumes a periodic z.
+fn walls_fit(
+    r: &Reader,
+    w: &Walls,
+    rc: f64,
+    forcing: Forcing,
+    th: &Thermostat,
+    o: &ObserveSection,
+) -> Result<(), InputError> {
+    if w.thickness < rc {
+        return Err(r.err(
+            "walls.thickness",
+            &w.thickness.to_string(),
+            format!("each frozen layer must be at least rc = {rc} thick"),
+        ));
+    }
+    if forcing != Forcing::None {
+        return Err(r.err(
+            "forcing.kind",
+            "\"reverse-poiseuille\"",
+            "cannot be combined with [walls] (z is not periodic): drive a channel with fluid.body_force",
+        ));
+    }
+    if th.kind == ThermostatKind::LoweAndersen {
+        return Err(r.err(
+            "thermostat.kind",
+            "\"lowe-andersen\"",
+            "walls work with \"dpd\" or \"none\" so far",
+        ));
+    }
+    if o.rdf.is_some() {
+        return Err(r.err(
+            "observe.rdf",
+            "",
+            "g(r) assumes a periodic box: not with [walls]",
+        ));
+    }
+    Ok(())
 }
 
 /// Every side holds 3 rc (4 rc for the Lowe-Andersen cells).
@@ -160,6 +206,7 @@ fn place(
 }
 
 /// The observers: what needs what, and the defaults that follow from the scene.
+#[allow(clippy::too_many_arguments)]
 fn observe(
     r: &mut Reader,
     o: ObserveSection,
@@ -168,6 +215,7 @@ fn observe(
     l: [f64; 3],
     forcing: Forcing,
     has_bodies: bool,
+    walled: bool,
 ) -> Result<Observe, InputError> {
     if let Some(m) = &o.msd {
         if m.window / run.dt < 10.0 * o.every as f64 {
@@ -200,7 +248,7 @@ fn observe(
             "needs forcing.kind = \"reverse-poiseuille\"",
         ));
     }
-    let profile = match (o.profile, viscosity) {
+    let profile = match (o.profile, viscosity || walled) {
         (Some(p), _) => Some(p),
         (None, true) => Some(sections::profile(r)?),
         (None, false) => None,
@@ -210,6 +258,13 @@ fn observe(
             "observe.profile.axis",
             "",
             "the viscosity fit needs the profile along z",
+        ));
+    }
+    if walled && profile.is_some_and(|(axis, _)| axis != 2) {
+        return Err(r.err(
+            "observe.profile.axis",
+            "",
+            "with [walls] the profile is along z (the slip velocity comes from it)",
         ));
     }
     let drag = o.drag.unwrap_or(has_bodies);

@@ -35,11 +35,15 @@ pub struct ObserveSpec {
     pub stokes: Option<stokes::StokesReference>,
     /// Error floor of the streaming velocity when bodies drag a driven fluid.
     pub relaxation: Option<stokes::MomentumRelaxation>,
+    /// Walls: the velocities of the lower and upper wall, whose particles are bodies
+    /// `n_bodies` and `n_bodies + 1`.
+    pub walls: Option<[[f64; 3]; 2]>,
 }
 
 /// Offsets into the reduction buffer.
 struct Layout {
     drag: usize,
+    walls: usize,
     streaming: usize,
     profile: usize,
     msd: usize,
@@ -53,6 +57,10 @@ pub struct Observer {
     n_free: f64,
     pub temperature: BlockAverager,
     pub drag: [BlockAverager; 3],
+    /// Force on each wall (pair forces on its particles and the reflections' momentum).
+    pub wall_drag: [[BlockAverager; 3]; 2],
+    /// Each wall's slip: the profile extrapolated to the surface minus the wall velocity.
+    pub slip: [BlockAverager; 2],
     pub streaming: [BlockAverager; 3],
     /// Samples of the Poiseuille amplitude A (u = A shape(z) + c); mu = n g / (2 A).
     pub amplitude: BlockAverager,
@@ -73,6 +81,20 @@ pub struct Observer {
 
 const PROFILE_FIELDS: usize = 5;
 
+/// Result names of each wall's drag components.
+const WALL_DRAG: [[&str; 3]; 2] = [
+    [
+        "wall_drag_lower_x",
+        "wall_drag_lower_y",
+        "wall_drag_lower_z",
+    ],
+    [
+        "wall_drag_upper_x",
+        "wall_drag_upper_y",
+        "wall_drag_upper_z",
+    ],
+];
+
 impl Observer {
     pub fn new(spec: ObserveSpec, bx: SimBox, n_free: usize) -> Self {
         // [sum m v^2, P (3), M], then the optional parts.
@@ -80,6 +102,10 @@ impl Observer {
         let drag = len;
         if spec.drag {
             len += 3 * spec.n_bodies;
+        }
+        let walls = len;
+        if spec.walls.is_some() {
+            len += 6;
         }
         let streaming = len;
         if spec.streaming {
@@ -105,6 +131,7 @@ impl Observer {
             buf: vec![0.0; len],
             layout: Layout {
                 drag,
+                walls,
                 streaming,
                 profile,
                 msd: msd_at,
@@ -113,6 +140,8 @@ impl Observer {
             n_free: n_free as f64,
             temperature: BlockAverager::new(),
             drag: Default::default(),
+            wall_drag: Default::default(),
+            slip: Default::default(),
             streaming: Default::default(),
             amplitude: BlockAverager::new(),
             fit_weights,
@@ -147,6 +176,7 @@ impl Observer {
         frozen: &[bool],
         impulse: &[[f64; 3]],
         inv_dt: f64,
+        wall_force: &[[f64; 3]; 2],
     ) {
         let l = &self.layout;
         let b = &mut self.buf;
@@ -156,8 +186,14 @@ impl Observer {
         for i in 0..p.n_local {
             let s = p.species[i] as usize;
             if frozen[s] {
-                if self.spec.drag {
-                    let k = l.drag + 3 * p.body[i] as usize;
+                let body = p.body[i] as usize;
+                if self.spec.walls.is_some() && body >= self.spec.n_bodies {
+                    let k = l.walls + 3 * (body - self.spec.n_bodies);
+                    for c in 0..3 {
+                        b[k + c] += p.f[i][c];
+                    }
+                } else if self.spec.drag {
+                    let k = l.drag + 3 * body;
                     for c in 0..3 {
                         b[k + c] += p.f[i][c];
                     }
@@ -190,6 +226,13 @@ impl Observer {
             for (body, q) in impulse.iter().enumerate() {
                 for c in 0..3 {
                     b[l.drag + 3 * body + c] += q[c] * inv_dt;
+                }
+            }
+        }
+        if self.spec.walls.is_some() {
+            for (w, q) in wall_force.iter().enumerate() {
+                for c in 0..3 {
+                    b[l.walls + 3 * w + c] += q[c];
                 }
             }
         }
@@ -258,6 +301,26 @@ impl Observer {
                 self.drag[c].push(total[c]);
             }
         }
+        if let Some(u) = self.spec.walls {
+            for w in 0..2 {
+                for c in 0..3 {
+                    self.wall_drag[w][c].push(b[l.walls + 3 * w + c]);
+                }
+            }
+            if let Some((_, bins)) = self.spec.profile {
+                let vx = |bin: usize| {
+                    let k = l.profile + PROFILE_FIELDS * bin;
+                    (b[k + 1] > 0.0).then(|| b[k + 2] / b[k + 1])
+                };
+                // Linear extrapolation of the two bins next to each surface.
+                let ends = [(0, 1), (bins - 1, bins - 2)];
+                for (w, (b0, b1)) in ends.into_iter().enumerate() {
+                    if let (Some(v0), Some(v1)) = (vx(b0), vx(b1)) {
+                        self.slip[w].push(1.5 * v0 - 0.5 * v1 - u[w][0]);
+                    }
+                }
+            }
+        }
         if self.spec.streaming {
             for c in 0..3 {
                 self.last_streaming[c] = b[l.streaming + c] / n;
@@ -301,6 +364,17 @@ impl Observer {
             out.push(("drag_y", self.drag[1].estimate()));
             out.push(("drag_z", self.drag[2].estimate()));
         }
+        if self.spec.walls.is_some() {
+            for w in 0..2 {
+                for c in 0..3 {
+                    out.push((WALL_DRAG[w][c], self.wall_drag[w][c].estimate()));
+                }
+            }
+            if self.spec.profile.is_some() {
+                out.push(("slip_lower", self.slip[0].estimate()));
+                out.push(("slip_upper", self.slip[1].estimate()));
+            }
+        }
         if self.spec.streaming {
             let u = self.streaming_velocity();
             out.push(("streaming_velocity", u));
@@ -331,6 +405,20 @@ impl Observer {
         if self.spec.drag {
             for (c, name) in ["drag_x", "drag_y", "drag_z"].into_iter().enumerate() {
                 if !self.drag[c].converged() {
+                    out.push(name);
+                }
+            }
+        }
+        if self.spec.walls.is_some() {
+            for (w, row) in WALL_DRAG.iter().enumerate() {
+                for (c, name) in row.iter().enumerate() {
+                    if !self.wall_drag[w][c].converged() {
+                        out.push(name);
+                    }
+                }
+            }
+            for (a, name) in self.slip.iter().zip(["slip_lower", "slip_upper"]) {
+                if self.spec.profile.is_some() && !a.converged() {
                     out.push(name);
                 }
             }
@@ -422,6 +510,11 @@ impl Observer {
         for a in self.drag.iter().chain(self.streaming.iter()) {
             push(&mut s, a);
         }
+        if self.spec.walls.is_some() {
+            for a in self.wall_drag.iter().flatten().chain(self.slip.iter()) {
+                push(&mut s, a);
+            }
+        }
         push(&mut s, &self.amplitude);
         s.push(self.profile_sum.len() as f64);
         s.extend_from_slice(&self.profile_sum);
@@ -455,6 +548,16 @@ impl Observer {
         }
         for k in 0..3 {
             self.streaming[k] = BlockAverager::from_state(&take(&mut at)?);
+        }
+        if self.spec.walls.is_some() {
+            for a in self
+                .wall_drag
+                .iter_mut()
+                .flatten()
+                .chain(self.slip.iter_mut())
+            {
+                *a = BlockAverager::from_state(&take(&mut at)?);
+            }
         }
         self.amplitude = BlockAverager::from_state(&take(&mut at)?);
         let prof = take(&mut at)?;

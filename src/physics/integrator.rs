@@ -9,7 +9,8 @@
 
 use crate::particles::Particles;
 
-/// Advances owned particles; frozen species stay put with zero velocity.
+/// Advances owned particles; frozen species move rigidly with their velocity (zero for a
+/// fixed body).
 pub trait Integrator {
     /// Steps 1, 2 and the first half kick.
     fn first_half(&self, p: &mut Particles, inv_mass: &[f64], frozen: &[bool]);
@@ -51,7 +52,13 @@ impl Integrator for ModifiedVerlet {
         for i in 0..p.n_local {
             let s = p.species[i] as usize;
             if frozen[s] {
-                p.vt[i] = [0.0; 3];
+                // Frozen particles move rigidly with their own velocity (a moving wall's;
+                // zero for a fixed body), which also enters the pair force as v~.
+                let v = p.v[i];
+                for k in 0..3 {
+                    p.x[i][k] += dt * v[k];
+                }
+                p.vt[i] = v;
                 continue;
             }
             let im = inv_mass[s];

@@ -10,3 +10,4 @@ pub mod lowe_andersen;
 pub mod pair;
 pub mod pair_loop;
 pub mod pair_simd;
+pub mod walls;

@@ -10,6 +10,7 @@ use crate::comm::Transport;
 use crate::error::Failure;
 use crate::observe::Observer;
 use crate::output::RunOutput;
+use crate::stats::Estimate;
 use crate::timing::{self, Section};
 
 pub fn finish(
@@ -27,6 +28,12 @@ pub fn finish(
     let steps_done = sim.engine.step - sim.start_step;
     let rate = steps_done as f64 * sim.n_particles() as f64 / loop_seconds.max(1e-9);
     let wall = schedule.wall(&sim);
+    // Free particles that ended a step beyond a wall: an integer sum, 0 when all is well.
+    let escapes = sim.engine.walls.as_ref().map(|w| {
+        let mut n = [w.escapes as i64];
+        t.sum_i64(&mut n);
+        n[0]
+    });
     schedule.progress.tick(
         sim.engine.step,
         &|| super::report::headline_text(&sim.observer),
@@ -39,6 +46,14 @@ pub fn finish(
         let unconverged = sim.observer.unconverged();
         for (name, e) in &heads {
             io(out.result(name, e, wall, !unconverged.contains(name)))?;
+        }
+        if let Some(n) = escapes {
+            let e = Estimate {
+                mean: n as f64,
+                stderr: 0.0,
+                n_eff: 1.0,
+            };
+            io(out.result("wall_escapes", &e, wall, true))?;
         }
         io(state::record_history(&sim, wall))?;
         io(write_curves(out, &sim.observer))?;
@@ -73,6 +88,9 @@ pub fn finish(
             sim.n_free,
             sim.engine.step,
         );
+        if let Some(n) = escapes {
+            println!("  wall escapes: {n} particles ended a step beyond a wall (must be 0)");
+        }
         let time = sim.engine.step as f64 * sim.engine.dt;
         schedule.history.push((wall, time, heads.clone()));
         print_history(&schedule.history);

@@ -11,6 +11,7 @@ mod schedule;
 mod setup;
 mod state;
 mod status;
+mod wall_layers;
 
 use crate::checkpoint;
 use crate::comm::Transport;

@@ -12,7 +12,12 @@ pub fn targeted(ob: &Observer) -> Vec<(&'static str, Estimate)> {
     let balance = ob.spec.stokes.is_some_and(|s| s.force.is_some());
     ob.headlines()
         .into_iter()
-        .filter(|(n, _)| *n != "drag_y" && *n != "drag_z" && !(balance && *n == "drag_x"))
+        .filter(|(n, _)| {
+            // Zero on average: no relative error to reach.
+            let zero_mean = n.ends_with("_y") || n.ends_with("_z") || n.starts_with("slip_");
+            let balanced = balance && *n == "drag_x";
+            !(zero_mean || balanced)
+        })
         .collect()
 }
 
@@ -68,6 +73,10 @@ pub fn spec(scene: &Scene, n_free: usize) -> ObserveSpec {
             force: r.balance.then(|| total_body_force_x(scene)),
         }),
         relaxation: relaxation(scene),
+        walls: scene
+            .walls
+            .as_ref()
+            .map(|w| [w.lower_velocity, w.upper_velocity]),
     }
 }
 

@@ -88,6 +88,16 @@ pub(super) fn print_startup(
     if e.external_forces_active() {
         terms.push("body forces".into());
     }
+    if let Some(w) = &scene.walls {
+        terms.push(format!(
+            "walls at z = 0 and {} ({:?} reflection, frozen layers {} thick from an equilibrated bulk, velocities {:?} and {:?})",
+            scene.box_length[2],
+            w.reflection,
+            w.thickness,
+            w.lower_velocity,
+            w.upper_velocity
+        ));
+    }
     if let Some(g) = scene.forcing.reverse_poiseuille_g() {
         terms.push(format!("reverse-Poiseuille g = {g}"));
     }

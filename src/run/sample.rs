@@ -40,6 +40,10 @@ pub fn sample_if_due(t: &dyn Transport, sim: &mut Sim, step: u64) -> Result<(), 
     if !ob.is_sample_step(step) {
         return Ok(());
     }
+    let wall_force = e
+        .walls
+        .as_mut()
+        .map_or([[0.0; 3]; 2], |w| w.take_force(e.dt));
     let impulse = e.lowe_andersen().map(|l| &l.impulse[..]).unwrap_or(&[]);
     ob.fill_local(
         &e.p,
@@ -47,6 +51,7 @@ pub fn sample_if_due(t: &dyn Transport, sim: &mut Sim, step: u64) -> Result<(), 
         &e.species.frozen,
         impulse,
         1.0 / e.dt,
+        &wall_force,
     );
     t.sum_f64(&mut ob.buf);
     ob.absorb(step);

@@ -4,10 +4,11 @@
 
 use super::state::finish_unstable;
 use super::status::agree;
+use super::wall_layers::wall_layers;
 use super::{observers, report, Loaded, Options};
 use crate::checkpoint;
 use crate::comm::Transport;
-use crate::config::{Noise, Scene, ThermostatKind};
+use crate::config::{Noise, Reflection, Scene, ThermostatKind};
 use crate::domain::{Decomposition, SimBox};
 use crate::error::Failure;
 use crate::observe::Observer;
@@ -17,6 +18,7 @@ use crate::particles::{Particles, NO_BODY};
 use crate::physics::external::ExternalForces;
 use crate::physics::init::{initial_state, PlacedSpec};
 use crate::physics::lowe_andersen::LaGrid;
+use crate::physics::walls::{self, Walls};
 use crate::sim::{lowe_andersen_layout, Engine, PairKind, SpeciesTable};
 use std::path::PathBuf;
 
@@ -37,6 +39,8 @@ pub struct Sim {
     pub wall_offset: f64,
     /// Free particles (the observers' count).
     pub n_free: usize,
+    /// Frozen wall particles (after the fluid and the placed ones).
+    pub n_wall: usize,
     /// Gather buffers, reused.
     pub rows: Vec<f64>,
     pub gathered: Vec<f64>,
@@ -44,7 +48,7 @@ pub struct Sim {
 
 impl Sim {
     pub fn n_particles(&self) -> usize {
-        self.scene.n_fluid() + self.scene.particles.len()
+        self.scene.n_fluid() + self.scene.particles.len() + self.n_wall
     }
 
     /// An instability after the output exists: the last state goes into the file first.
@@ -129,7 +133,9 @@ pub fn build(
     l: Loaded,
 ) -> Result<(Sim, Option<checkpoint::Loaded>), Failure> {
     let scene = l.scene;
-    let bx = SimBox::new(scene.box_length);
+    let layers = scene.walls.as_ref().map(|w| wall_layers(&scene, w));
+    let n_wall = layers.as_ref().map_or(0, |l| l[0].len() + l[1].len());
+    let bx = engine_box(&scene);
     let (dec, skin, la_grid) = decompose(t, &o.scene, &scene, &bx)?;
     let species = species_table(&scene);
     let n_free = scene.n_fluid()
@@ -138,22 +144,31 @@ pub fn build(
             .iter()
             .filter(|p| !species.frozen[p.species])
             .count();
-    let mut observer = Observer::new(observers::spec(&scene, n_free), bx, n_free);
+    // The observers see the fluid's box: with walls, the gap between them.
+    let fluid_box = SimBox::new(scene.box_length);
+    let mut observer = Observer::new(observers::spec(&scene, n_free), fluid_box, n_free);
     let stride = observer.msd_stride();
-    let mut p = Particles::with_capacity(n_free / t.size() * 2 + 64, stride);
+    let mut p = Particles::with_capacity((n_free + n_wall) / t.size() * 2 + 64, stride);
+    let n_total = scene.n_fluid() + scene.particles.len() + n_wall;
     let (start_step, wall_offset) = match &l.restart {
         None => {
             initial_particles(t, &scene, &dec, &species, &mut p);
+            if let Some(layers) = &layers {
+                wall_particles(t, &scene, &dec, layers, &mut p);
+            }
             (0, 0.0)
         }
         Some(c) => {
             let path = o.restart.as_deref().unwrap_or("");
-            restored_particles(t, path, &scene, &dec, c, &mut p)?;
+            restored_particles(t, path, n_total, &dec, c, &mut p)?;
             observer.restore(&c.observer).map_err(Failure::Input)?;
             (c.step, c.wall_seconds)
         }
     };
-    let a: Vec<f64> = scene.species.iter().map(|s| s.a).collect();
+    let mut a: Vec<f64> = scene.species.iter().map(|s| s.a).collect();
+    if scene.walls.is_some() {
+        a.push(scene.species[0].a);
+    }
     let external = external_forces(&scene, &species.frozen);
     let (dt, lambda) = (scene.run.dt, scene.run.lambda);
     let mut engine = Engine::new(
@@ -170,6 +185,17 @@ pub fn build(
         skin,
     );
     engine.step = start_step;
+    engine.walls = scene.walls.as_ref().map(|w| {
+        let reflection = match w.reflection {
+            Reflection::BounceBack => walls::Reflection::BounceBack,
+            Reflection::Specular => walls::Reflection::Specular,
+        };
+        Walls::new(
+            scene.box_length[2],
+            [w.lower_velocity, w.upper_velocity],
+            reflection,
+        )
+    });
     if let Some(grid) = la_grid {
         let th = &scene.thermostat;
         engine.enable_lowe_andersen(
@@ -194,6 +220,7 @@ pub fn build(
         start_step,
         wall_offset,
         n_free,
+        n_wall,
         rows: Vec::new(),
         gathered: Vec::new(),
     };
@@ -240,12 +267,31 @@ fn decompose(
     Ok((dec, skin, Some(grid)))
 }
 
+/// The engine's box: the scene's, or with walls the gap plus a frozen layer beyond each
+/// surface (`physics/walls.rs`).
+fn engine_box(scene: &Scene) -> SimBox {
+    let mut l = scene.box_length;
+    if let Some(w) = &scene.walls {
+        l[2] += 2.0 * w.thickness;
+    }
+    SimBox::new(l)
+}
+
+/// The scene's species, and with walls one more: the frozen wall particles, of the fluid's
+/// a and mass.
 fn species_table(scene: &Scene) -> SpeciesTable {
-    SpeciesTable {
+    let mut t = SpeciesTable {
         mass: scene.species.iter().map(|s| s.mass).collect(),
         inv_mass: scene.species.iter().map(|s| 1.0 / s.mass).collect(),
         frozen: scene.species.iter().map(|s| s.frozen).collect(),
+    };
+    if scene.walls.is_some() {
+        let m = scene.species[0].mass;
+        t.mass.push(m);
+        t.inv_mass.push(1.0 / m);
+        t.frozen.push(true);
     }
+    t
 }
 
 /// DPD's pair force, or the conservative force alone (no thermostat, or Lowe-Andersen's,
@@ -267,8 +313,10 @@ fn pair_force(scene: &Scene) -> PairKind {
 }
 
 fn external_forces(scene: &Scene, frozen: &[bool]) -> ExternalForces {
+    let mut per_species: Vec<[f64; 3]> = scene.species.iter().map(|s| s.body_force).collect();
+    per_species.resize(frozen.len(), [0.0; 3]);
     ExternalForces::new(
-        scene.species.iter().map(|s| s.body_force).collect(),
+        per_species,
         frozen,
         scene
             .forcing
@@ -318,12 +366,40 @@ fn initial_particles(
     }
 }
 
+/// The frozen wall layers (ids after the fluid's and the placed particles'), each particle
+/// moving with its wall; wall w is body `bodies + w`.
+fn wall_particles(
+    t: &dyn Transport,
+    scene: &Scene,
+    dec: &Decomposition,
+    layers: &[Vec<[f64; 3]>; 2],
+    p: &mut Particles,
+) {
+    let Some(w) = &scene.walls else { return };
+    let species = scene.species.len() as u16;
+    let zero = vec![0.0; p.extra_stride];
+    let mut id = (scene.n_fluid() + scene.particles.len()) as u32;
+    for (k, (layer, u)) in layers
+        .iter()
+        .zip([w.lower_velocity, w.upper_velocity])
+        .enumerate()
+    {
+        let body = (scene.bodies.len() + k) as u16;
+        for &x in layer {
+            if dec.owner(&x) == t.rank() {
+                p.push_local(id, species, body, x, u, u, [0.0; 3], [0; 3], &zero);
+            }
+            id += 1;
+        }
+    }
+}
+
 /// The checkpoint's particles that this rank owns, at their positions of the last rebuild
 /// (`Engine::resume` rebuilds from them, then moves them to where they are now).
 fn restored_particles(
     t: &dyn Transport,
     path: &str,
-    scene: &Scene,
+    n: usize,
     dec: &Decomposition,
     c: &checkpoint::Loaded,
     p: &mut Particles,
@@ -335,7 +411,6 @@ fn restored_particles(
             c.width, layout.width
         )));
     }
-    let n = scene.n_fluid() + scene.particles.len();
     if c.rows.len() / c.width != n {
         return Err(Failure::Input(format!(
             "{path}: checkpoint holds {} particles, the scene {n}",

@@ -214,3 +214,47 @@ pub fn assert_vector_and_scalar_agree(dir: &Path, scene: &Path, steps: &str) {
         "the scalar kernels differ on 2 ranks"
     );
 }
+
+/// Runs `scene` to step `at` on `first` ranks with a checkpoint there, then continues from
+/// it on `then` ranks to the scene's end; returns the continued run's output file.
+pub fn run_split(dir: &Path, scene: &str, at: u64, first: usize, then: usize) -> PathBuf {
+    let ckpt = dir.join("split.checkpoint.h5");
+    let ck = format!("output.checkpoint={:?}", ckpt.to_str().unwrap());
+    let every = format!("output.checkpoint_every={at}");
+    let steps = at.to_string();
+    let head = dir.join("split-first.h5");
+    run_ok(
+        first,
+        &[
+            scene,
+            "--quiet",
+            "--steps",
+            &steps,
+            "--set",
+            &every,
+            "--set",
+            &ck,
+            "--output",
+            head.to_str().unwrap(),
+        ],
+    );
+    assert!(ckpt.exists(), "no checkpoint written at step {at}");
+    let tail = dir.join(format!("split-then{then}.h5"));
+    run_ok(
+        then,
+        &[
+            scene,
+            "--quiet",
+            "--restart",
+            ckpt.to_str().unwrap(),
+            "--output",
+            tail.to_str().unwrap(),
+        ],
+    );
+    tail
+}
+
+/// `dpd-par SCENE --quiet --output OUT` on `n` ranks, which must succeed.
+pub fn run_quiet(n: usize, scene: &str, out: &Path) -> String {
+    run_ok(n, &[scene, "--quiet", "--output", out.to_str().unwrap()])
+}

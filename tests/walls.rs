@@ -1,0 +1,166 @@
+//! Walls: the same bits on any rank count and across a restart, a Couette flow with its
+//! linear profile and no particle ever beyond a wall, and one-line errors for what walls
+//! cannot take.
+
+mod common;
+use common::*;
+
+/// Moving walls, a fixed body near the lower one, a body force: every wall term at once.
+const WALLED: &str = r#"
+[box]
+length = [9, 6, 6]
+[fluid]
+density = 3.0
+a = 25.0
+body_force = [0.01, 0.0, 0.0]
+[[species]]
+name = "solid"
+frozen = true
+[[particles]]
+species = "solid"
+position = [4.5, 3.0, 1.5]
+[thermostat]
+kind = "dpd"
+gamma = 4.5
+[walls]
+lower_velocity = [-0.4, 0.1, 0]
+upper_velocity = [0.4, 0, 0]
+equilibrate = 200
+[run]
+dt = 0.01
+steps = 600
+seed = 5
+[observe]
+every = 20
+"#;
+
+#[test]
+fn walls_are_byte_identical_on_1_2_3_4_ranks_and_across_a_restart() {
+    let dir = scratch("walls-ranks");
+    let scene = write(&dir, "scene.toml", WALLED);
+    let scene = scene.to_str().unwrap();
+    let mut reference = None;
+    for n in [1, 2, 3, 4] {
+        let out = dir.join(format!("r{n}.h5"));
+        run_quiet(n, scene, &out);
+        let state = final_state_bits(&out);
+        let (escapes, _) = result(&out, "wall_escapes");
+        assert_eq!(escapes, 0.0, "{n} ranks");
+        match &reference {
+            None => reference = Some(state),
+            Some(r) => assert!(*r == state, "walls: final state differs on {n} ranks"),
+        }
+    }
+    let reference = reference.unwrap();
+    let second = run_split(&dir, scene, 300, 2, 3);
+    assert!(
+        final_state_bits(&second) == reference,
+        "walls: restart on 3 ranks differs from the uninterrupted run"
+    );
+}
+
+/// Couette flow between walls at -U and +U: the profile is linear with slope 2U/H, the
+/// walls feel opposite shear forces, nobody crosses a wall. The profile settles over a few
+/// H^2 / (pi^2 nu) = 13 time units (nu = mu / rho = 0.28); sampling starts after 60.
+#[test]
+fn couette_profile_is_linear_and_walls_hold() {
+    let dir = scratch("walls-couette");
+    let scene = write(
+        &dir,
+        "couette.toml",
+        r#"
+[box]
+length = [8, 6, 6]
+[fluid]
+density = 3.0
+a = 25.0
+[thermostat]
+kind = "dpd"
+gamma = 4.5
+[walls]
+lower_velocity = [-0.5, 0, 0]
+upper_velocity = [0.5, 0, 0]
+[run]
+dt = 0.01
+steps = 14000
+equilibrate = 6000
+seed = 8
+[observe]
+every = 10
+[observe.profile]
+bins = 12
+"#,
+    );
+    let out = dir.join("c.h5");
+    run_quiet(2, scene.to_str().unwrap(), &out);
+    let z = read_f64(&out, "/profile/position");
+    let v = read_f64(&out, "/profile/velocity");
+    // Least squares over the bins away from the walls' first rc.
+    let (mut n, mut sz, mut su, mut szz, mut szu) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for (i, &zi) in z.iter().enumerate() {
+        if zi > 1.0 && zi < 5.0 {
+            let u = v[3 * i];
+            n += 1.0;
+            sz += zi;
+            su += u;
+            szz += zi * zi;
+            szu += zi * u;
+        }
+    }
+    let slope = (n * szu - sz * su) / (n * szz - sz * sz);
+    let expected = 2.0 * 0.5 / 6.0;
+    assert!(
+        (slope / expected - 1.0).abs() < 0.1,
+        "slope {slope} against 2U/H = {expected}"
+    );
+    let (lo, lo_err) = result(&out, "wall_drag_lower_x");
+    let (up, up_err) = result(&out, "wall_drag_upper_x");
+    // mu (2U/H) Lx Ly with fluid 6's mu = 0.85: 6.8 on each wall, opposite signs.
+    assert!(
+        lo > 0.0 && up < 0.0,
+        "lower {lo} +- {lo_err}, upper {up} +- {up_err}"
+    );
+    assert!((lo + up).abs() < 4.0 * (lo_err + up_err), "{lo} + {up}");
+    let (slip, slip_err) = result(&out, "slip_lower");
+    assert!(
+        slip.abs() < 0.05 + 3.0 * slip_err,
+        "slip {slip} +- {slip_err}"
+    );
+    assert_eq!(result(&out, "wall_escapes").0, 0.0);
+}
+
+#[test]
+fn what_walls_cannot_take_is_a_one_line_error() {
+    let dir = scratch("walls-errors");
+    let scene = write(&dir, "w.toml", WALLED);
+    let s = scene.to_str().unwrap();
+    let out = dir.join("never.h5");
+    let o = out.to_str().unwrap();
+    for (set, must) in [
+        (
+            "walls.upper_velocity=[0.1, 0, 0.2]",
+            vec!["'walls.upper_velocity'", "z component must be 0"],
+        ),
+        (
+            "walls.thickness=0.5",
+            vec!["'walls.thickness'", "at least rc"],
+        ),
+        ("walls.boundary=\"fbc\"", vec!["'walls.boundary'", "one of"]),
+        (
+            "forcing.kind=\"reverse-poiseuille\"",
+            vec!["'forcing.kind'", "[walls]"],
+        ),
+        (
+            "particles[0].position=[4.5, 3.0, 6.5]",
+            vec!["'particles[0].position'", "inside the box"],
+        ),
+    ] {
+        for ranks in [1, 2] {
+            let mut args = vec![s, "--check", "--output", o, "--set", set];
+            if set.starts_with("forcing") {
+                args.extend(["--set", "forcing.g=0.01"]);
+            }
+            expect_input_error(ranks, &args, &must);
+        }
+    }
+}
