@@ -42,39 +42,13 @@ pub fn finish(
     state::write_snapshot(t, &mut sim).map_err(Failure::Io)?;
     let heads = sim.observer.headlines();
     if let Some(out) = &sim.out {
-        let io = |r: Result<(), String>| r.map_err(Failure::Io);
-        let unconverged = sim.observer.unconverged();
-        for (name, e) in &heads {
-            io(out.result(name, e, wall, !unconverged.contains(name)))?;
-        }
-        if let Some(n) = escapes {
-            let e = Estimate {
-                mean: n as f64,
-                stderr: 0.0,
-                n_eff: 1.0,
-            };
-            io(out.result("wall_escapes", &e, wall, true))?;
-        }
-        io(state::record_history(&sim, wall))?;
-        io(write_curves(out, &sim.observer))?;
-        let f = &out.file;
-        io(f.set_attr_i64("/parameters", "final_step", sim.engine.step as i64))?;
-        io(f.set_attr_f64("/parameters", "particle_steps_per_second", rate))?;
-        for (name, s) in timing::NAMES.iter().zip(&sections) {
-            for (stat, v) in ["min", "mean", "max"].iter().zip(s) {
-                io(f.set_attr_f64("/parameters", &format!("seconds_{name}_{stat}"), *v))?;
-            }
-        }
-        let status = match stopped {
-            Stop::Signal => "interrupted",
-            _ => "completed",
+        let facts = RunFacts {
+            wall,
+            rate,
+            escapes,
+            stopped,
         };
-        io(f.set_attr_str("/parameters", "status", status))?;
-        io(out.flush())?;
-        if let Some(rel) = sim.target {
-            io(f.set_attr_f64("/parameters", "target_error", rel))?;
-            io(f.set_attr_str("/parameters", "stopped_by", stopped.name()))?;
-        }
+        write_results(out, &sim, &heads, &sections, &facts).map_err(Failure::Io)?;
     }
     if let (Some(rel), true) = (sim.target, t.rank() == 0) {
         println!("{}", target_line(&sim, rel, stopped));
@@ -111,6 +85,58 @@ pub fn finish(
         wall_seconds: wall,
         interrupted: stopped == Stop::Signal,
     })
+}
+
+/// What the finish knows beyond the observers.
+struct RunFacts {
+    wall: f64,
+    rate: f64,
+    escapes: Option<i64>,
+    stopped: Stop,
+}
+
+/// The headline numbers, the curves and the run's facts into the file.
+fn write_results(
+    out: &RunOutput,
+    sim: &Sim,
+    heads: &[(&'static str, Estimate)],
+    sections: &[[f64; 3]; timing::SECTIONS],
+    facts: &RunFacts,
+) -> Result<(), String> {
+    let (wall, rate, stopped) = (facts.wall, facts.rate, facts.stopped);
+    let unconverged = sim.observer.unconverged();
+    for (name, e) in heads {
+        out.result(name, e, wall, !unconverged.contains(name))?;
+    }
+    if let Some(n) = facts.escapes {
+        let e = Estimate {
+            mean: n as f64,
+            stderr: 0.0,
+            n_eff: 1.0,
+        };
+        out.result("wall_escapes", &e, wall, true)?;
+    }
+    state::record_history(sim, wall)?;
+    write_curves(out, &sim.observer)?;
+    let f = &out.file;
+    f.set_attr_i64("/parameters", "final_step", sim.engine.step as i64)?;
+    f.set_attr_f64("/parameters", "particle_steps_per_second", rate)?;
+    for (name, s) in timing::NAMES.iter().zip(sections) {
+        for (stat, v) in ["min", "mean", "max"].iter().zip(s) {
+            f.set_attr_f64("/parameters", &format!("seconds_{name}_{stat}"), *v)?;
+        }
+    }
+    let status = match stopped {
+        Stop::Signal => "interrupted",
+        _ => "completed",
+    };
+    f.set_attr_str("/parameters", "status", status)?;
+    out.flush()?;
+    if let Some(rel) = sim.target {
+        f.set_attr_f64("/parameters", "target_error", rel)?;
+        f.set_attr_str("/parameters", "stopped_by", stopped.name())?;
+    }
+    Ok(())
 }
 
 /// Whether `--target-error` was reached, by which numbers, and the worst of them.

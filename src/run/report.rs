@@ -72,38 +72,7 @@ pub(super) fn print_startup(
         scene.run.steps,
         scene.run.seed
     );
-    let mut terms = vec![format!("pair: {}", e.describe_pair())];
-    if let Some(la) = e.lowe_andersen() {
-        let g = &la.grid;
-        terms.push(format!(
-            "Lowe-Andersen thermostat (Gamma = {}, Gamma dt = {}, sequential over a {}x{}x{} cell grid in 8 colours, pairs listed within rc + skin = {:.3})",
-            scene.thermostat.rate,
-            scene.thermostat.rate * scene.run.dt,
-            g.n[0],
-            g.n[1],
-            g.n[2],
-            e.rc + e.skin()
-        ));
-    }
-    if e.external_forces_active() {
-        terms.push("body forces".into());
-    }
-    if let Some(w) = &scene.walls {
-        terms.push(format!(
-            "walls at z = 0 and {} ({:?} reflection, frozen layers {} thick from an equilibrated bulk, velocities {:?} and {:?})",
-            scene.box_length[2],
-            w.reflection,
-            w.thickness,
-            w.lower_velocity,
-            w.upper_velocity
-        ));
-    }
-    if let Some(g) = scene.forcing.reverse_poiseuille_g() {
-        terms.push(format!("reverse-Poiseuille g = {g}"));
-    }
-    if scene.species.iter().any(|s| s.frozen) && !scene.particles.is_empty() {
-        terms.push(format!("{} frozen bodies", scene.bodies.len()));
-    }
+    let terms = switched_on(scene, e);
     println!("  on: {}", terms.join(", "));
     let s = &ob.spec;
     let mut obs = vec![format!(
@@ -242,4 +211,41 @@ pub(super) fn print_results(
             ob.amplitude.mean()
         );
     }
+}
+
+/// What the run switched on, for the start-up report.
+fn switched_on(scene: &Scene, e: &Engine) -> Vec<String> {
+    let mut terms = vec![format!("pair: {}", e.describe_pair())];
+    if let Some(la) = e.lowe_andersen() {
+        let g = &la.grid;
+        terms.push(format!(
+            "Lowe-Andersen thermostat (Gamma = {}, Gamma dt = {}, sequential over a {}x{}x{} cell grid in 8 colours, pairs listed within rc + skin = {:.3})",
+            scene.thermostat.rate,
+            scene.thermostat.rate * scene.run.dt,
+            g.n[0],
+            g.n[1],
+            g.n[2],
+            e.rc + e.skin()
+        ));
+    }
+    if e.external_forces_active() {
+        terms.push("body forces".into());
+    }
+    if let Some(w) = &scene.walls {
+        terms.push(format!(
+            "walls at z = 0 and {} ({:?} reflection, frozen layers {} thick from an equilibrated bulk, velocities {:?} and {:?})",
+            scene.box_length[2],
+            w.reflection,
+            w.thickness,
+            w.lower_velocity,
+            w.upper_velocity
+        ));
+    }
+    if let Some(g) = scene.forcing.reverse_poiseuille_g() {
+        terms.push(format!("reverse-Poiseuille g = {g}"));
+    }
+    if scene.species.iter().any(|s| s.frozen) && !scene.particles.is_empty() {
+        terms.push(format!("{} frozen bodies", scene.bodies.len()));
+    }
+    terms
 }

@@ -8,7 +8,7 @@ use super::wall_layers::wall_layers;
 use super::{observers, report, Loaded, Options};
 use crate::checkpoint;
 use crate::comm::Transport;
-use crate::config::{Noise, Reflection, Scene, ThermostatKind};
+use crate::config::{self, Noise, Reflection, Scene, ThermostatKind};
 use crate::domain::{Decomposition, SimBox};
 use crate::error::Failure;
 use crate::observe::Observer;
@@ -185,17 +185,7 @@ pub fn build(
         skin,
     );
     engine.step = start_step;
-    engine.walls = scene.walls.as_ref().map(|w| {
-        let reflection = match w.reflection {
-            Reflection::BounceBack => walls::Reflection::BounceBack,
-            Reflection::Specular => walls::Reflection::Specular,
-        };
-        Walls::new(
-            scene.box_length[2],
-            [w.lower_velocity, w.upper_velocity],
-            reflection,
-        )
-    });
+    engine.walls = scene.walls.as_ref().map(|w| engine_walls(&scene, w));
     if let Some(grid) = la_grid {
         let th = &scene.thermostat;
         engine.enable_lowe_andersen(
@@ -265,6 +255,18 @@ fn decompose(
         ))
     })?;
     Ok((dec, skin, Some(grid)))
+}
+
+fn engine_walls(scene: &Scene, w: &config::Walls) -> Walls {
+    let reflection = match w.reflection {
+        Reflection::BounceBack => walls::Reflection::BounceBack,
+        Reflection::Specular => walls::Reflection::Specular,
+    };
+    Walls::new(
+        scene.box_length[2],
+        [w.lower_velocity, w.upper_velocity],
+        reflection,
+    )
 }
 
 /// The engine's box: the scene's, or with walls the gap plus a frozen layer beyond each
