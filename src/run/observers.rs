@@ -84,7 +84,9 @@ pub fn spec(scene: &Scene, n_free: usize) -> ObserveSpec {
 fn relaxation(scene: &Scene) -> Option<MomentumRelaxation> {
     let force = total_body_force_x(scene);
     let ob = &scene.observe;
-    let driven = force != 0.0 && scene.forcing.reverse_poiseuille_g().is_none();
+    // Walls take momentum too: then the bodies are not the only sink the model assumes.
+    let driven =
+        force != 0.0 && scene.forcing.reverse_poiseuille_g().is_none() && scene.walls.is_none();
     (ob.streaming_velocity && driven && !scene.bodies.is_empty()).then(|| MomentumRelaxation {
         force,
         mass: free_total(scene, |s| s.mass),

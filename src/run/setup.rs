@@ -220,7 +220,7 @@ pub fn build(
 /// The rules that depend on the rank count (the slabs, the Lowe-Andersen grid), for
 /// `--check`.
 pub fn check_layout(t: &dyn Transport, file: &str, scene: &Scene) -> Result<(), Failure> {
-    decompose(t, file, scene, &SimBox::new(scene.box_length)).map(|_| ())
+    decompose(t, file, scene, &engine_box(scene)).map(|_| ())
 }
 
 /// The slabs and the Verlet skin. Lowe-Andersen: the skin and the grid follow from the scene
