@@ -129,6 +129,36 @@ bins = 12
     assert_eq!(result(&out, "wall_escapes").0, 0.0);
 }
 
+/// The extreme case of the design: dt = 0.04 (four times the usual) with the walls moving
+/// at Mach 0.3 (U = 1.14, c = 3.8) in opposite directions; nobody may end a step beyond a
+/// wall, and the run must stay stable.
+#[test]
+fn no_particle_crosses_a_wall_at_dt_0_04_and_mach_0_3() {
+    let dir = scratch("walls-extreme");
+    let scene = write(&dir, "w.toml", WALLED);
+    let out = dir.join("x.h5");
+    run_ok(
+        2,
+        &[
+            scene.to_str().unwrap(),
+            "--quiet",
+            "--steps",
+            "1500",
+            "--set",
+            "run.dt=0.04",
+            "--set",
+            "walls.lower_velocity=[-1.14, 0, 0]",
+            "--set",
+            "walls.upper_velocity=[1.14, 0, 0]",
+            "--output",
+            out.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(result(&out, "wall_escapes").0, 0.0);
+    let (t, _) = result(&out, "temperature");
+    assert!((t - 1.0).abs() < 0.05, "temperature {t}");
+}
+
 #[test]
 fn what_walls_cannot_take_is_a_one_line_error() {
     let dir = scratch("walls-errors");
