@@ -4,7 +4,7 @@
 //! mid-write never leaves a half checkpoint under the real name.
 
 use crate::output::h5::H5File;
-use crate::particles::record::{self, Layout, Use};
+use crate::particles::record::{Layout, Use};
 use crate::particles::Particles;
 use std::path::Path;
 
@@ -28,11 +28,6 @@ pub fn pack_local(p: &Particles, x_built: &[[f64; 3]], out: &mut Vec<f64>) {
     for (i, xb) in x_built.iter().enumerate() {
         l.pack(p, i, Some(xb), out);
     }
-}
-
-/// Rows reordered by particle id (the first word).
-pub fn sort_rows(rows: &[f64], width: usize) -> Vec<f64> {
-    record::sort_by_id(rows, width)
 }
 
 pub struct Loaded {

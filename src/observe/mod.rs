@@ -81,6 +81,9 @@ pub struct Observer {
 
 const PROFILE_FIELDS: usize = 5;
 
+/// Result names of each wall's slip.
+const SLIP: [&str; 2] = ["slip_lower", "slip_upper"];
+
 /// Result names of each wall's drag components.
 const WALL_DRAG: [[&str; 3]; 2] = [
     [
@@ -370,9 +373,9 @@ impl Observer {
                     out.push((WALL_DRAG[w][c], self.wall_drag[w][c].estimate()));
                 }
             }
-            if self.spec.profile.is_some() {
-                out.push(("slip_lower", self.slip[0].estimate()));
-                out.push(("slip_upper", self.slip[1].estimate()));
+            // Walls always come with the profile along z (config), so the slip is there.
+            for (a, name) in self.slip.iter().zip(SLIP) {
+                out.push((name, a.estimate()));
             }
         }
         if self.spec.streaming {
@@ -417,8 +420,8 @@ impl Observer {
                     }
                 }
             }
-            for (a, name) in self.slip.iter().zip(["slip_lower", "slip_upper"]) {
-                if self.spec.profile.is_some() && !a.converged() {
+            for (a, name) in self.slip.iter().zip(SLIP) {
+                if !a.converged() {
                     out.push(name);
                 }
             }

@@ -113,7 +113,6 @@ impl FieldSpec {
 /// The word offsets of one record kind.
 #[derive(Clone, Debug)]
 pub struct Layout {
-    pub usage: Use,
     /// (field, offset, words) in record order.
     fields: Vec<(Field, usize, usize)>,
     /// Offset of each field by `Field as usize` ([`ABSENT`] when the record lacks it).
@@ -141,7 +140,6 @@ impl Layout {
             }
         }
         Layout {
-            usage,
             fields,
             offsets,
             width,

@@ -73,15 +73,12 @@ impl Walls {
                 continue;
             }
             let old = self.x_old[i];
-            // The wall it crossed: the one on the side it came from.
-            let w = if z < 0.0 && old[2] >= 0.0 && old[2] < h {
-                LOWER
-            } else if z >= h && old[2] >= 0.0 && old[2] < h {
-                UPPER
-            } else {
+            // A particle already beyond a surface before the move has escaped earlier.
+            if !(0.0..h).contains(&old[2]) {
                 self.escapes += 1;
                 continue;
-            };
+            }
+            let w = if z < 0.0 { LOWER } else { UPPER };
             let v_before = p.v[i];
             self.bounce(p, i, old, w, dt);
             let m = mass[s];

@@ -165,10 +165,7 @@ pub fn build(
             (c.step, c.wall_seconds)
         }
     };
-    let mut a: Vec<f64> = scene.species.iter().map(|s| s.a).collect();
-    if scene.walls.is_some() {
-        a.push(scene.species[0].a);
-    }
+    let a = species_a(&scene);
     let external = external_forces(&scene, &species.frozen);
     let (dt, lambda) = (scene.run.dt, scene.run.lambda);
     let mut engine = Engine::new(
@@ -294,6 +291,16 @@ fn species_table(scene: &Scene) -> SpeciesTable {
         t.frozen.push(true);
     }
     t
+}
+
+/// The conservative a of each species of [`species_table`] (the wall particles' is the
+/// fluid's).
+fn species_a(scene: &Scene) -> Vec<f64> {
+    let mut a: Vec<f64> = scene.species.iter().map(|s| s.a).collect();
+    if scene.walls.is_some() {
+        a.push(scene.species[0].a);
+    }
+    a
 }
 
 /// DPD's pair force, or the conservative force alone (no thermostat, or Lowe-Andersen's,
