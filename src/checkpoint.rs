@@ -37,6 +37,8 @@ pub struct Loaded {
     pub rows: Vec<f64>,
     pub observer: Vec<f64>,
     pub scene_toml: String,
+    /// The wall controllers' state and integer sums (FBC, EBC), when the run had them.
+    pub controllers: Option<(Vec<f64>, Vec<i64>)>,
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -49,6 +51,7 @@ pub fn write(
     width: usize,
     observer: &[f64],
     scene_toml: &str,
+    controllers: Option<(&[f64], &[i64])>,
 ) -> Result<(), String> {
     let tmp = path.with_extension("h5.tmp");
     {
@@ -60,6 +63,10 @@ pub fn write(
             &[rows_sorted.len() / width, width],
         )?;
         f.write_f64("/checkpoint/observer", observer, &[observer.len()])?;
+        if let Some((values, sums)) = controllers {
+            f.write_f64("/checkpoint/controllers/state", values, &[values.len()])?;
+            f.write_i64("/checkpoint/controllers/sums", sums, &[sums.len()])?;
+        }
         f.set_attr_i64("/checkpoint", "step", step as i64)?;
         f.set_attr_i64("/checkpoint", "format", FORMAT)?;
         let fields = layout(width.saturating_sub(layout(0).width)).describe();
@@ -97,6 +104,13 @@ pub fn read(path: &Path) -> Result<Loaded, String> {
     let (observer, _) = f.read_f64("/checkpoint/observer")?;
     let step = read_attr_i64(&f, "step").ok_or_else(|| bad("no step attribute"))?;
     let wall = read_attr_f64(&f, "wall_seconds").unwrap_or(0.0);
+    let controllers = if f.exists("/checkpoint/controllers/state") {
+        let (values, _) = f.read_f64("/checkpoint/controllers/state")?;
+        let (sums, _) = f.read_i64("/checkpoint/controllers/sums")?;
+        Some((values, sums))
+    } else {
+        None
+    };
     Ok(Loaded {
         step: step as u64,
         wall_seconds: wall,
@@ -104,6 +118,7 @@ pub fn read(path: &Path) -> Result<Loaded, String> {
         rows,
         observer,
         scene_toml: f.read_string("/checkpoint/scene_toml").unwrap_or_default(),
+        controllers,
     })
 }
 
@@ -128,7 +143,7 @@ mod tests {
         let path = dir.join("c.h5");
         let w = layout(0).width;
         let rows: Vec<f64> = (0..2 * w).map(|k| k as f64).collect();
-        write(&path, 7, 1.5, 2, &rows, w, &[0.25], "[run]").unwrap();
+        write(&path, 7, 1.5, 2, &rows, w, &[0.25], "[run]", None).unwrap();
         let l = read(&path).unwrap();
         assert_eq!(
             (l.step, l.width, l.rows, l.observer),

@@ -26,15 +26,17 @@
 //!    b. *(to come)* **bonded** forces (bonds, angles): each term computed once, on the rank
 //!    that owns its first atom, ghost rows reverse-summed;
 //!    c. **external** forces: the species' body forces and the reverse-Poiseuille field;
-//!    *(to come)* the **wall** forces (FBC/EBC) here as well;
+//!    then the **wall** boundary force of FBC or EBC on free particles within rc of a
+//!    surface, its reaction to the wall's drag (`physics/wall_force.rs`);
 //! 5. **integrate, second half**: v += dt/2 f/m;
 //! 6. **Lowe-Andersen** (only when it is the thermostat), on the pairs of step 4: forward v
 //!    to the ghosts, the exchanges of the four colours with even x-corner, **reverse**
 //!    changed ghost velocities to their owners, forward v again, the four odd colours,
 //!    reverse again;
-//! 7. *(to come)* **controllers** (adaptive wall forces, flow-rate control): their state
-//!    changes only from integer sums reduced over all ranks ([`Transport::sum_i64`]), so it
-//!    is the same bits on any rank count.
+//! 7. **controllers** (FBC's density correction, EBC's shear force): each step adds this
+//!    rank's particles to integer sums; every `walls.update_every` steps the sums are
+//!    reduced over all ranks ([`Transport::sum_i64`]) and the controllers updated from
+//!    them, so their state is the same bits on any rank count.
 //!
 //! Then the driver (`run/`), outside the engine: the **status** max-reduction (fault, signal,
 //! output error, target error, the same verdict on every rank), then the **schedule**:
@@ -363,6 +365,7 @@ impl Engine {
         if self.la.is_some() {
             self.lowe_andersen_step(t);
         }
+        self.controllers(t);
         self.check_finite();
         self.timers.lap(Section::Integrate);
     }
@@ -633,6 +636,25 @@ impl Engine {
                 }
             }
             self.p.f[i] = f;
+        }
+        if let Some(w) = &mut self.walls {
+            w.apply_boundary(&mut self.p, self.dt);
+        }
+    }
+
+    /// Step 7: the wall controllers sample this step and, when due, update from their
+    /// integer sums over all ranks.
+    fn controllers(&mut self, t: &dyn Transport) {
+        let Some(b) = self.walls.as_mut().and_then(|w| w.boundary.as_mut()) else {
+            return;
+        };
+        if !b.has_controllers() {
+            return;
+        }
+        b.sample(&self.p);
+        if b.due(self.step) {
+            t.sum_i64(b.sums_mut());
+            b.update();
         }
     }
 

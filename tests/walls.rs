@@ -34,29 +34,57 @@ seed = 5
 every = 20
 "#;
 
+/// The walled scene with `boundary`; FBC's and EBC's controllers update every 50 steps,
+/// so a run of 600 steps updates them 12 times.
+fn walled(boundary: &str) -> String {
+    let control = if boundary == "particles" {
+        ""
+    } else {
+        "update_every = 50\n"
+    };
+    WALLED.replace(
+        "[walls]\n",
+        &format!("[walls]\nboundary = \"{boundary}\"\n{control}"),
+    )
+}
+
+/// Each boundary kind: the same final state on 1-4 ranks, and a restart on 3 ranks from a
+/// checkpoint written on 2, between two controller updates (step 325), continues bit for
+/// bit with the controllers' state and sums from the checkpoint.
 #[test]
 fn walls_are_byte_identical_on_1_2_3_4_ranks_and_across_a_restart() {
-    let dir = scratch("walls-ranks");
-    let scene = write(&dir, "scene.toml", WALLED);
-    let scene = scene.to_str().unwrap();
-    let mut reference = None;
-    for n in [1, 2, 3, 4] {
-        let out = dir.join(format!("r{n}.h5"));
-        run_quiet(n, scene, &out);
-        let state = final_state_bits(&out);
-        let (escapes, _) = result(&out, "wall_escapes");
-        assert_eq!(escapes, 0.0, "{n} ranks");
-        match &reference {
-            None => reference = Some(state),
-            Some(r) => assert!(*r == state, "walls: final state differs on {n} ranks"),
+    for boundary in ["particles", "fbc", "ebc"] {
+        let dir = scratch(&format!("walls-ranks-{boundary}"));
+        let scene = write(&dir, "scene.toml", &walled(boundary));
+        let scene = scene.to_str().unwrap();
+        let mut reference = None;
+        for n in [1, 2, 3, 4] {
+            let out = dir.join(format!("r{n}.h5"));
+            run_quiet(n, scene, &out);
+            let state = final_state_bits(&out);
+            let (escapes, _) = result(&out, "wall_escapes");
+            assert_eq!(escapes, 0.0, "{boundary}, {n} ranks");
+            match &reference {
+                None => reference = Some(state),
+                Some(r) => assert!(*r == state, "{boundary}: final state differs on {n} ranks"),
+            }
         }
+        let reference = reference.unwrap();
+        let second = run_split(&dir, scene, 325, 2, 3);
+        assert!(
+            final_state_bits(&second) == reference,
+            "{boundary}: restart on 3 ranks differs from the uninterrupted run"
+        );
+        let ckpt = dir.join("split.checkpoint.h5");
+        if boundary == "particles" {
+            continue;
+        }
+        // The controllers were active: 6 updates done, 25 steps summed, a correction made.
+        let state = read_f64(&ckpt, "/checkpoint/controllers/state");
+        assert_eq!(&state[..2], &[6.0, 25.0], "{boundary}: {state:?}");
+        assert!(state[2..].iter().any(|&c| c != 0.0), "{boundary}: {state:?}");
+        assert!(read_i64(&ckpt, "/checkpoint/controllers/sums").iter().any(|&s| s != 0));
     }
-    let reference = reference.unwrap();
-    let second = run_split(&dir, scene, 300, 2, 3);
-    assert!(
-        final_state_bits(&second) == reference,
-        "walls: restart on 3 ranks differs from the uninterrupted run"
-    );
 }
 
 /// Couette flow between walls at -U and +U: the profile is linear with slope 2U/H, the
@@ -175,7 +203,22 @@ fn what_walls_cannot_take_is_a_one_line_error() {
             "walls.thickness=0.5",
             vec!["'walls.thickness'", "at least rc"],
         ),
-        ("walls.boundary=\"fbc\"", vec!["'walls.boundary'", "one of"]),
+        ("walls.boundary=\"lattice\"", vec!["'walls.boundary'", "one of"]),
+        (
+            "walls.density_gain=1",
+            vec!["'walls.density_gain'", "\"fbc\" or \"ebc\""],
+        ),
+        ("box.length=[9, 6, 2]", vec!["'box.length'", "at least 3 rc"]),
+        (
+            "particles[0].position=[4.5, 3.0, 0]",
+            vec!["'particles[0].position'", "lower wall's surface"],
+        ),
+        ("walls.update_every=0", vec!["'walls.update_every'", ">= 1"]),
+        (
+            "walls.shear_range=3.5",
+            vec!["'walls.shear_range'", "half the gap"],
+        ),
+        ("walls.density_bins=0", vec!["'walls.density_bins'", "1 to 1000"]),
         (
             "forcing.kind=\"reverse-poiseuille\"",
             vec!["'forcing.kind'", "[walls]"],
@@ -187,10 +230,56 @@ fn what_walls_cannot_take_is_a_one_line_error() {
     ] {
         for ranks in [1, 2] {
             let mut args = vec![s, "--check", "--output", o, "--set", set];
+            for extra in [
+                "walls.update_every=0",
+                "walls.shear_range=3.5",
+                "walls.density_bins=0",
+            ] {
+                if set == extra {
+                    args.extend(["--set", "walls.boundary=\"ebc\""]);
+                }
+            }
             if set.starts_with("forcing") {
                 args.extend(["--set", "forcing.g=0.01"]);
             }
             expect_input_error(ranks, &args, &must);
         }
+    }
+}
+
+/// Table IV's scenes: the wall corrections refuse what they do not describe.
+#[test]
+fn wall_corrections_refuse_the_wrong_scene() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let uniform = format!("{root}/inputs/walls/table4-uniform.toml");
+    let poiseuille = format!("{root}/inputs/walls/table4-poiseuille.toml");
+    for (scene, set, must) in [
+        (
+            &uniform,
+            "reference.drag=\"balance\"",
+            vec!["'reference.drag'", "measured"],
+        ),
+        (
+            &uniform,
+            "reference.correction=\"wall-poiseuille\"",
+            vec!["'fluid.body_force'", "Eq. 15"],
+        ),
+        (
+            &uniform,
+            "walls.upper_velocity=[0.05, 0, 0]",
+            vec!["'walls.upper_velocity'", "Eq. 14"],
+        ),
+        (
+            &uniform,
+            "reference.correction=\"hasimoto\"",
+            vec!["'reference.correction'", "periodic"],
+        ),
+        (
+            &poiseuille,
+            "particles[0].position=[7.5, 3.0, 3.0]",
+            vec!["'reference.height'", "H/4"],
+        ),
+    ] {
+        expect_input_error(1, &[scene, "--check", "--set", set], &must);
     }
 }

@@ -112,6 +112,12 @@ pub enum Reflection {
 pub enum WallBoundary {
     /// Frozen layers of the equilibrated fluid, nothing more.
     Particles,
+    /// The layers' conservative force replaced by a uniform half-space's, with an adaptive
+    /// density correction (Pivkin and Karniadakis 2005, 2006).
+    Fbc,
+    /// The layers' conservative force replaced by one weighted with the fluid's own g(r),
+    /// with an adaptive shear force (Fedosov, Pivkin and Karniadakis 2008).
+    Ebc,
 }
 
 /// Two planar walls normal to z, at z = 0 and z = box.length[2]; x and y stay periodic.
@@ -126,6 +132,17 @@ pub struct Walls {
     pub thickness: f64,
     /// Steps of the bulk run whose particles become the frozen layers.
     pub equilibrate: u64,
+    /// Density controller (FBC's by default): bins over 0 <= h < rc, and the correction
+    /// added per update per unit relative density deviation (0: off).
+    pub density_bins: u64,
+    pub density_gain: f64,
+    /// Shear controller (EBC's by default): range r_s, weight exponent p, and the gain K
+    /// (force per unit slip velocity per update; 0: off).
+    pub shear_range: f64,
+    pub shear_power: f64,
+    pub shear_gain: f64,
+    /// Steps between controller updates.
+    pub update_every: u64,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -197,6 +214,22 @@ pub struct FluidReference {
     pub stokes_einstein_radius_err: f64,
     /// F for the derived numbers: the total body force (true) or the measured drag.
     pub balance: bool,
+    /// How U_inf follows from the drag (resolved from the scene when not given).
+    pub correction: Option<Correction>,
+    /// With walls: the body's distance h from the nearer surface.
+    pub height: Option<f64>,
+}
+
+/// `reference.correction`: the undisturbed velocity U_inf a fixed body's drag is set against.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Correction {
+    /// Periodic array of spacing L (Eq. 10).
+    Hasimoto,
+    /// Both walls moving at U, the body at height h (Eq. 14).
+    WallUniform,
+    /// Plane Poiseuille flow between resting walls, the body at h = H/4 (Eq. 15).
+    WallPoiseuille,
 }
 
 #[derive(Clone, Debug, Serialize)]

@@ -4,8 +4,8 @@
 
 use super::reader::Reader;
 use super::{
-    FluidReference, InputError, Msd, Noise, Output, Rdf, Reflection, Run, Species, Thermostat,
-    ThermostatKind, WallBoundary, Walls,
+    Correction, FluidReference, InputError, Msd, Noise, Output, Rdf, Reflection, Run, Species,
+    Thermostat, ThermostatKind, WallBoundary, Walls,
 };
 
 /// `[fluid]`: the free fluid (species 0) and the units it sets.
@@ -320,6 +320,29 @@ pub fn reference(r: &mut Reader) -> Result<Option<FluidReference>, InputError> {
         stokes_einstein_radius_err: r
             .non_negative("reference.stokes_einstein_radius_err", Some(0.0))?,
         balance: r.choice("reference.drag", "balance", &["balance", "measured"])? == "balance",
+        correction: if r.has("reference.correction") {
+            Some(
+                match r
+                    .choice(
+                        "reference.correction",
+                        "hasimoto",
+                        &["hasimoto", "wall-uniform", "wall-poiseuille"],
+                    )?
+                    .as_str()
+                {
+                    "wall-uniform" => Correction::WallUniform,
+                    "wall-poiseuille" => Correction::WallPoiseuille,
+                    _ => Correction::Hasimoto,
+                },
+            )
+        } else {
+            None
+        },
+        height: if r.has("reference.height") {
+            Some(r.positive("reference.height", None)?)
+        } else {
+            None
+        },
     }))
 }
 
@@ -328,9 +351,14 @@ pub fn walls(r: &mut Reader) -> Result<Option<Walls>, InputError> {
     if !r.has("walls") {
         return Ok(None);
     }
-    // FBC and EBC come next; until then "particles" is the one boundary.
-    r.choice("walls.boundary", "particles", &["particles"])?;
-    let boundary = WallBoundary::Particles;
+    let boundary = match r
+        .choice("walls.boundary", "particles", &["particles", "fbc", "ebc"])?
+        .as_str()
+    {
+        "fbc" => WallBoundary::Fbc,
+        "ebc" => WallBoundary::Ebc,
+        _ => WallBoundary::Particles,
+    };
     let velocity = |r: &mut Reader, key: &str| -> Result<[f64; 3], InputError> {
         let u = r.vec3(key, Some([0.0; 3]))?;
         if u[2] != 0.0 {
@@ -355,6 +383,37 @@ pub fn walls(r: &mut Reader) -> Result<Option<Walls>, InputError> {
         "specular" => Reflection::Specular,
         _ => Reflection::BounceBack,
     };
+    let controlled = boundary != WallBoundary::Particles;
+    for key in WALL_CONTROL_KEYS {
+        if !controlled && r.has(key) {
+            return Err(r.err(
+                key,
+                "",
+                "applies to walls.boundary = \"fbc\" or \"ebc\" (the plain frozen layers have no controller)",
+            ));
+        }
+    }
+    let (fbc, ebc) = (boundary == WallBoundary::Fbc, boundary == WallBoundary::Ebc);
+    let density_bins = r.u64("walls.density_bins", Some(10))?;
+    if !(1..=1000).contains(&density_bins) {
+        return Err(r.err(
+            "walls.density_bins",
+            &density_bins.to_string(),
+            "must be 1 to 1000",
+        ));
+    }
+    let shear_power = r.non_negative("walls.shear_power", Some(4.0))?;
+    if shear_power > 16.0 {
+        return Err(r.err(
+            "walls.shear_power",
+            &shear_power.to_string(),
+            "must be at most 16",
+        ));
+    }
+    let update_every = r.u64("walls.update_every", Some(400))?;
+    if update_every == 0 {
+        return Err(r.err("walls.update_every", "0", "must be >= 1"));
+    }
     Ok(Some(Walls {
         boundary,
         lower_velocity,
@@ -362,5 +421,21 @@ pub fn walls(r: &mut Reader) -> Result<Option<Walls>, InputError> {
         reflection,
         thickness: r.positive("walls.thickness", Some(1.2))?,
         equilibrate: r.u64("walls.equilibrate", Some(1000))?,
+        density_bins,
+        density_gain: r.non_negative("walls.density_gain", Some(if fbc { 2.0 } else { 0.0 }))?,
+        shear_range: r.positive("walls.shear_range", Some(1.0))?,
+        shear_power,
+        shear_gain: r.non_negative("walls.shear_gain", Some(if ebc { 1.0 } else { 0.0 }))?,
+        update_every,
     }))
 }
+
+/// The controllers' keys, which only FBC and EBC read.
+const WALL_CONTROL_KEYS: [&str; 6] = [
+    "walls.density_bins",
+    "walls.density_gain",
+    "walls.shear_range",
+    "walls.shear_power",
+    "walls.shear_gain",
+    "walls.update_every",
+];

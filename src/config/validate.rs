@@ -5,8 +5,8 @@
 use super::reader::Reader;
 use super::sections::{self, FluidSection, ObserveSection, PlacedEntry};
 use super::{
-    FluidReference, Forcing, InputError, Observe, Output, Placed, Profile, Run, Scene, Species,
-    Thermostat, ThermostatKind, Walls,
+    Correction, FluidReference, Forcing, InputError, Observe, Output, Placed, Profile, Run, Scene,
+    Species, Thermostat, ThermostatKind, Walls,
 };
 
 /// Every section as its reader returned it.
@@ -27,7 +27,7 @@ pub struct Sections {
 pub fn scene(r: &mut Reader, s: Sections) -> Result<Scene, InputError> {
     let (box_length, rc) = (s.box_length, s.fluid.rc);
     box_fits(r, box_length, rc, &s.thermostat)?;
-    let (particles, bodies) = place(r, &s.particles, &s.species, box_length)?;
+    let (particles, bodies) = place(r, &s.particles, &s.species, box_length, s.walls.is_some())?;
     if s.species.len() > u16::MAX as usize || bodies.len() >= u16::MAX as usize {
         return Err(r.err("species", "", "too many species or bodies (limit 65534)"));
     }
@@ -47,12 +47,17 @@ pub fn scene(r: &mut Reader, s: Sections) -> Result<Scene, InputError> {
         None => Forcing::None,
     };
     if let Some(w) = &s.walls {
-        walls_fit(r, w, rc, forcing, th, &s.observe)?;
+        walls_fit(r, w, box_length, rc, forcing, th, &s.observe)?;
     }
+    let reference = match (s.reference, &s.walls) {
+        (Some(f), Some(w)) => Some(wall_reference(r, f, w, box_length, &particles, &s.species)?),
+        (Some(f), None) => Some(periodic_reference(r, f)?),
+        (None, _) => None,
+    };
     let observe = observe(
         r,
         s.observe,
-        s.reference,
+        reference,
         &s.run,
         box_length,
         forcing,
@@ -81,6 +86,7 @@ pub fn scene(r: &mut Reader, s: Sections) -> Result<Scene, InputError> {
 fn walls_fit(
     r: &Reader,
     w: &Walls,
+    l: [f64; 3],
     rc: f64,
     forcing: Forcing,
     th: &Thermostat,
@@ -91,6 +97,16 @@ fn walls_fit(
             "walls.thickness",
             &w.thickness.to_string(),
             format!("each frozen layer must be at least rc = {rc} thick"),
+        ));
+    }
+    if w.shear_range > l[2] / 2.0 {
+        return Err(r.err(
+            "walls.shear_range",
+            &w.shear_range.to_string(),
+            format!(
+                "must be at most half the gap (box.length[2] / 2 = {})",
+                l[2] / 2.0
+            ),
         ));
     }
     if forcing != Forcing::None {
@@ -115,6 +131,103 @@ fn walls_fit(
         ));
     }
     Ok(())
+}
+
+/// Without walls: the Hasimoto correction (Eq. 10) is the one that applies.
+fn periodic_reference(r: &Reader, f: FluidReference) -> Result<FluidReference, InputError> {
+    match f.correction {
+        None | Some(Correction::Hasimoto) => {}
+        Some(_) => return Err(r.err(
+            "reference.correction",
+            "",
+            "the wall corrections (Eqs. 14, 15) need [walls]; a periodic box takes \"hasimoto\"",
+        )),
+    }
+    if f.height.is_some() {
+        return Err(r.err("reference.height", "", "needs [walls]"));
+    }
+    Ok(FluidReference {
+        correction: Some(Correction::Hasimoto),
+        ..f
+    })
+}
+
+/// With walls: the drag is the measured one (the walls take part of any body force), the
+/// correction follows from how the flow is driven, and h from the body's position.
+fn wall_reference(
+    r: &mut Reader,
+    f: FluidReference,
+    w: &Walls,
+    l: [f64; 3],
+    particles: &[Placed],
+    species: &[Species],
+) -> Result<FluidReference, InputError> {
+    if f.balance && r.has("reference.drag") {
+        return Err(r.err(
+            "reference.drag",
+            "\"balance\"",
+            "with [walls] the walls take part of the body force: use \"measured\"",
+        ));
+    }
+    let moving = w.lower_velocity[0] != 0.0 || w.upper_velocity[0] != 0.0;
+    let correction = f.correction.unwrap_or(if moving {
+        Correction::WallUniform
+    } else {
+        Correction::WallPoiseuille
+    });
+    let frozen: Vec<&Placed> = particles
+        .iter()
+        .filter(|p| species[p.species].frozen)
+        .collect();
+    let z = frozen.iter().map(|p| p.position[2]).sum::<f64>() / frozen.len().max(1) as f64;
+    let height = f.height.unwrap_or(z.min(l[2] - z));
+    match correction {
+        Correction::Hasimoto => {
+            return Err(r.err(
+                "reference.correction",
+                "\"hasimoto\"",
+                "is for a periodic box; with [walls] use \"wall-uniform\" (Eq. 14) or \"wall-poiseuille\" (Eq. 15)",
+            ))
+        }
+        Correction::WallUniform => {
+            if w.lower_velocity != w.upper_velocity || w.lower_velocity[1] != 0.0 || !moving {
+                return Err(r.err(
+                    "walls.upper_velocity",
+                    &format!("{:?}", w.upper_velocity),
+                    "Eq. 14 (reference.correction = \"wall-uniform\") needs both walls moving at the same U along x",
+                ));
+            }
+        }
+        Correction::WallPoiseuille => {
+            if moving || species[0].body_force[0] == 0.0 {
+                return Err(r.err(
+                    "fluid.body_force",
+                    &format!("{:?}", species[0].body_force),
+                    "Eq. 15 (reference.correction = \"wall-poiseuille\") needs resting walls and a body force along x",
+                ));
+            }
+            if (height / l[2] - 0.25).abs() > 0.01 {
+                return Err(r.err(
+                    "reference.height",
+                    &height.to_string(),
+                    format!("Eq. 15 holds for a body at h = H/4 = {}", l[2] / 4.0),
+                ));
+            }
+        }
+    }
+    if !(height > 0.0 && height <= l[2] / 2.0) {
+        return Err(r.err(
+            "reference.height",
+            &height.to_string(),
+            format!("must lie in (0, H/2] (H = {})", l[2]),
+        ));
+    }
+    Ok(FluidReference {
+        balance: false,
+        correction: Some(correction),
+        height: Some(height),
+        ..f
+    })
 }
 
 /// Every side holds 3 rc (4 rc for the Lowe-Andersen cells).
@@ -155,6 +268,7 @@ fn place(
     entries: &[PlacedEntry],
     species: &[Species],
     l: [f64; 3],
+    walled: bool,
 ) -> Result<(Vec<Placed>, Vec<String>), InputError> {
     let mut bodies: Vec<String> = Vec::new();
     let mut placed = Vec::with_capacity(entries.len());
@@ -176,6 +290,13 @@ fn place(
                 &format!("{p}.position"),
                 &format!("{x:?}"),
                 format!("must lie inside the box [0, L) with L = {l:?}"),
+            ));
+        }
+        if walled && x[2] == 0.0 {
+            return Err(r.err(
+                &format!("{p}.position"),
+                &format!("{x:?}"),
+                "lies on the lower wall's surface z = 0: a particle must be inside the gap 0 < z < box.length[2]",
             ));
         }
         let body = match (&e.body, species[s].frozen) {

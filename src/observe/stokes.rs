@@ -6,6 +6,14 @@
 //! - Cs = F / (pi mu R_SE U_inf) (6 for a no-slip Stokes sphere of radius R_SE);
 //! - Re = 2 U_inf rho R_SE / mu (Eq. 12).
 //!
+//! Near no-slip walls (Sec. III C) U_inf comes from the wall corrections instead, s = R_SE / h
+//! for a body at distance h from the nearer wall:
+//! - both walls moving at U (Eq. 14): U_inf = U + (3 F / (32 pi mu h)) (1 - (2/9) s^2
+//!   + (5/16) s^3 + (1/9) s^4);
+//! - Poiseuille flow between resting walls, h = H/4 (Eq. 15): U_inf = u(h) + (0.6526 F /
+//!   (6 pi mu h)) (1 - 0.1703 s - 0.3731 s^2 + 0.3708 s^3), with the undisturbed profile
+//!   u(h) = n f h (H - h) / (2 mu) of the body force f on n particles per unit volume.
+//!
 //! F is either the measured mean drag or, by default, the total body force on the free
 //! particles: in a steady state the two agree exactly on average (momentum balance), and the
 //! latter carries no noise, where the measured drag on one particle is dominated by the
@@ -25,10 +33,22 @@ pub struct StokesReference {
     pub r_se: (f64, f64),
     /// Mass density n m.
     pub rho: f64,
-    /// Array spacing (box length along the flow).
-    pub length: f64,
+    /// How U_inf follows from F.
+    pub correction: Correction,
     /// F from the momentum balance (total body force), instead of the measured drag.
     pub force: Option<f64>,
+}
+
+/// The undisturbed velocity a body's drag is set against.
+#[derive(Clone, Copy, Debug)]
+pub enum Correction {
+    /// Periodic array of spacing `length` along the flow (Eq. 10), U the streaming velocity.
+    Hasimoto { length: f64 },
+    /// Both walls moving at `u`, the body at distance `h` from the nearer one (Eq. 14).
+    WallUniform { h: f64, u: f64 },
+    /// Resting walls a gap `gap` apart, body force per unit volume `nf`, the body at `h`
+    /// (Eq. 15).
+    WallPoiseuille { h: f64, gap: f64, nf: f64 },
 }
 
 /// How the free particles' mean velocity U relaxes when fixed bodies are its only momentum
@@ -93,10 +113,23 @@ impl MomentumRelaxation {
     }
 }
 
-/// (u_inf, R_S, Cs, Re) from the inputs (F, U, mu, R_SE).
-fn derived(x: [f64; 4], rho: f64, l: f64) -> [f64; 4] {
+/// (u_inf, R_S, Cs, Re) from the inputs (F, U, mu, R_SE); U is the measured streaming
+/// velocity for Hasimoto's correction and unused for the walls'.
+fn derived(x: [f64; 4], rho: f64, c: Correction) -> [f64; 4] {
     let [f, u, mu, r_se] = x;
-    let u_inf = u + HASIMOTO * f / (6.0 * PI * mu * l);
+    let u_inf = match c {
+        Correction::Hasimoto { length } => u + HASIMOTO * f / (6.0 * PI * mu * length),
+        Correction::WallUniform { h, u } => {
+            let s = r_se / h;
+            let series = 1.0 - 2.0 / 9.0 * s * s + 5.0 / 16.0 * s.powi(3) + s.powi(4) / 9.0;
+            u + 3.0 * f / (32.0 * PI * mu * h) * series
+        }
+        Correction::WallPoiseuille { h, gap, nf } => {
+            let s = r_se / h;
+            let series = 1.0 - 0.1703 * s - 0.3731 * s * s + 0.3708 * s.powi(3);
+            nf * h * (gap - h) / (2.0 * mu) + 0.6526 * f / (6.0 * PI * mu * h) * series
+        }
+    };
     [
         u_inf,
         f / (6.0 * PI * mu * u_inf),
@@ -121,7 +154,7 @@ pub fn single_particle(
     };
     let x = [f.mean, u.mean, r.mu.0, r.r_se.0];
     let sig = [f.stderr, u.stderr, r.mu.1, r.r_se.1];
-    let y = derived(x, r.rho, r.length);
+    let y = derived(x, r.rho, r.correction);
     let mut var = [0.0; 4];
     for k in 0..4 {
         if sig[k] == 0.0 {
@@ -131,7 +164,10 @@ pub fn single_particle(
         let (mut up, mut down) = (x, x);
         up[k] += sig[k];
         down[k] -= sig[k];
-        let (a, b) = (derived(up, r.rho, r.length), derived(down, r.rho, r.length));
+        let (a, b) = (
+            derived(up, r.rho, r.correction),
+            derived(down, r.rho, r.correction),
+        );
         for m in 0..4 {
             var[m] += (0.5 * (a[m] - b[m])).powi(2);
         }
@@ -202,7 +238,7 @@ mod tests {
             mu: (mu, 0.0),
             r_se: (r_se, 0.0),
             rho: 3.0,
-            length: l,
+            correction: Correction::Hasimoto { length: l },
             force: None,
         };
         let out = single_particle(&est(f, 0.01 * f), &est(u, 0.0), &r);
@@ -213,5 +249,54 @@ mod tests {
         // A 1 % error in F alone moves Cs by about 1 % (less: U_inf grows with F too).
         let rel = out[2].1.stderr / 6.0;
         assert!(rel > 0.005 && rel < 0.0101, "{rel}");
+    }
+
+    /// The wall corrections against the paper's own numbers: Table IV's uniform-flow row
+    /// (fluid 7, h = 1.5, U = 0.04) and its Poiseuille row (h = 2 = H/4), with a drag that
+    /// makes Cs/6 exactly 1, give U_inf back; s enters as the series says.
+    #[test]
+    fn wall_corrections_follow_eqs_14_and_15() {
+        let (mu, r_se) = (1.622, 0.215);
+        let est = |m: f64| Estimate {
+            mean: m,
+            stderr: 0.0,
+            n_eff: 100.0,
+        };
+        // Eq. 14: solve F = 6 pi mu R U_inf with U_inf = U + c F for F.
+        let (h, u) = (1.5, 0.04);
+        let s = r_se / h;
+        let c = 3.0 / (32.0 * PI * mu * h)
+            * (1.0 - 2.0 / 9.0 * s * s + 5.0 / 16.0 * s.powi(3) + s.powi(4) / 9.0);
+        let k = 6.0 * PI * mu * r_se;
+        let f = k * u / (1.0 - k * c);
+        let r = StokesReference {
+            mu: (mu, 0.0),
+            r_se: (r_se, 0.0),
+            rho: 3.0,
+            correction: Correction::WallUniform { h, u },
+            force: None,
+        };
+        let out = single_particle(&est(f), &est(123.0), &r);
+        assert!((out[2].1.mean - 6.0).abs() < 1e-10, "{:?}", out[2]);
+        assert!((out[0].1.mean - f / k).abs() < 1e-14);
+        // About 9 % above U: the wall slows the fluid the body sees.
+        assert!(
+            (out[0].1.mean / u - 1.0 - 0.0874).abs() < 1e-3,
+            "{:?}",
+            out[0]
+        );
+        // Eq. 15 at h = H/4 of H = 8, n f = 3 * 0.005.
+        let (h, gap, nf) = (2.0, 8.0, 0.015);
+        let s = r_se / h;
+        let u_h = nf * h * (gap - h) / (2.0 * mu);
+        let c =
+            0.6526 / (6.0 * PI * mu * h) * (1.0 - 0.1703 * s - 0.3731 * s * s + 0.3708 * s.powi(3));
+        let f = k * u_h / (1.0 - k * c);
+        let r = StokesReference {
+            correction: Correction::WallPoiseuille { h, gap, nf },
+            ..r
+        };
+        let out = single_particle(&est(f), &est(123.0), &r);
+        assert!((out[2].1.mean - 6.0).abs() < 1e-10, "{:?}", out[2]);
     }
 }

@@ -10,4 +10,5 @@ pub mod lowe_andersen;
 pub mod pair;
 pub mod pair_loop;
 pub mod pair_simd;
+pub mod wall_force;
 pub mod walls;

@@ -11,6 +11,7 @@
 //! reflected on the rank that owns it from its own state alone, so the bits do not depend
 //! on the rank count.
 
+use super::wall_force::BoundaryForce;
 use crate::particles::Particles;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -37,6 +38,8 @@ pub struct Walls {
     impulse_steps: u64,
     /// Free particles that ended a step beyond a surface (must stay 0).
     pub escapes: u64,
+    /// FBC's or EBC's boundary force (none for the plain frozen layers).
+    pub boundary: Option<BoundaryForce>,
 }
 
 impl Walls {
@@ -49,6 +52,15 @@ impl Walls {
             impulse: [[0.0; 3]; 2],
             impulse_steps: 0,
             escapes: 0,
+            boundary: None,
+        }
+    }
+
+    /// Step 4c: the boundary force on the owned free particles; the walls take its reaction.
+    pub fn apply_boundary(&mut self, p: &mut Particles, dt: f64) {
+        if let Some(b) = &self.boundary {
+            let n = p.n_local;
+            b.apply(&p.x, &p.species, &mut p.f[..n], &mut self.impulse, dt);
         }
     }
 

@@ -1,8 +1,9 @@
 //! What the scene asks to observe, as the observers' spec, and which headline numbers a
 //! target error applies to.
 
+use crate::config::Correction;
 use crate::config::{self, Scene};
-use crate::observe::stokes::{MomentumRelaxation, StokesReference};
+use crate::observe::stokes::{self, MomentumRelaxation, StokesReference};
 use crate::observe::{ObserveSpec, Observer};
 use crate::stats::Estimate;
 
@@ -69,7 +70,7 @@ pub fn spec(scene: &Scene, n_free: usize) -> ObserveSpec {
             mu: (r.viscosity, r.viscosity_err),
             r_se: (r.stokes_einstein_radius, r.stokes_einstein_radius_err),
             rho: scene.density * scene.species[0].mass,
-            length: scene.box_length[0],
+            correction: correction(scene, r.correction, r.height),
             force: r.balance.then(|| total_body_force_x(scene)),
         }),
         relaxation: relaxation(scene),
@@ -77,6 +78,24 @@ pub fn spec(scene: &Scene, n_free: usize) -> ObserveSpec {
             .walls
             .as_ref()
             .map(|w| [w.lower_velocity, w.upper_velocity]),
+    }
+}
+
+/// The observer's form of the resolved `reference.correction`.
+fn correction(scene: &Scene, c: Option<Correction>, h: Option<f64>) -> stokes::Correction {
+    let l = scene.box_length;
+    let h = h.unwrap_or(l[2] / 4.0);
+    match (c, &scene.walls) {
+        (Some(Correction::WallUniform), Some(w)) => stokes::Correction::WallUniform {
+            h,
+            u: w.lower_velocity[0],
+        },
+        (Some(Correction::WallPoiseuille), Some(_)) => stokes::Correction::WallPoiseuille {
+            h,
+            gap: l[2],
+            nf: scene.density * scene.species[0].body_force[0],
+        },
+        _ => stokes::Correction::Hasimoto { length: l[0] },
     }
 }
 

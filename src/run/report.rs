@@ -3,8 +3,9 @@
 //! table and the time by section.
 
 use super::observers::total_body_force_x;
-use crate::config::Scene;
+use crate::config::{self, Scene, WallBoundary};
 use crate::observe::Observer;
+use crate::physics::wall_force::BoundaryForce;
 use crate::sim::Engine;
 use crate::stats::Estimate;
 use crate::timing;
@@ -213,6 +214,37 @@ pub(super) fn print_results(
     }
 }
 
+/// FBC's or EBC's boundary force and controllers, for the start-up report.
+fn boundary_terms(w: &config::Walls, b: &BoundaryForce) -> String {
+    let s = &b.spec;
+    let mut t = format!(
+        "{:?} boundary: the layers' conservative force replaced by {} (F(0) = {:.3})",
+        w.boundary,
+        if w.boundary == WallBoundary::Ebc {
+            "the bulk's g(r)-weighted half-space force"
+        } else {
+            "a uniform half-space's"
+        },
+        s.normal.at(0.0)
+    );
+    if let Some(d) = &s.density {
+        t += &format!(
+            ", density controller ({} bins over h < rc, gain {})",
+            d.bins, d.gain
+        );
+    }
+    if let Some(c) = &s.shear {
+        t += &format!(
+            ", shear controller (h < {}, weight (1 - h/{})^{}, gain {})",
+            c.range, c.range, c.power, c.gain
+        );
+    }
+    if b.has_controllers() {
+        t += &format!(", updated every {} steps from integer sums", s.update_every);
+    }
+    t
+}
+
 /// What the run switched on, for the start-up report.
 fn switched_on(scene: &Scene, e: &Engine) -> Vec<String> {
     let mut terms = vec![format!("pair: {}", e.describe_pair())];
@@ -240,6 +272,9 @@ fn switched_on(scene: &Scene, e: &Engine) -> Vec<String> {
             w.lower_velocity,
             w.upper_velocity
         ));
+        if let Some(b) = e.walls.as_ref().and_then(|w| w.boundary.as_ref()) {
+            terms.push(boundary_terms(w, b));
+        }
     }
     if let Some(g) = scene.forcing.reverse_poiseuille_g() {
         terms.push(format!("reverse-Poiseuille g = {g}"));

@@ -4,11 +4,11 @@
 
 use super::state::finish_unstable;
 use super::status::agree;
-use super::wall_layers::wall_layers;
+use super::wall_layers::{wall_layers, Bulk};
 use super::{observers, report, Loaded, Options};
 use crate::checkpoint;
 use crate::comm::Transport;
-use crate::config::{self, Noise, Reflection, Scene, ThermostatKind};
+use crate::config::{self, Noise, Reflection, Scene, ThermostatKind, WallBoundary};
 use crate::domain::{Decomposition, SimBox};
 use crate::error::Failure;
 use crate::observe::Observer;
@@ -18,6 +18,9 @@ use crate::particles::{Particles, NO_BODY};
 use crate::physics::external::ExternalForces;
 use crate::physics::init::{initial_state, PlacedSpec};
 use crate::physics::lowe_andersen::LaGrid;
+use crate::physics::wall_force::{
+    BoundaryForce, BoundarySpec, DensityControl, NormalTable, ShearControl,
+};
 use crate::physics::walls::{self, Walls};
 use crate::sim::{lowe_andersen_layout, Engine, PairKind, SpeciesTable};
 use std::path::PathBuf;
@@ -133,8 +136,10 @@ pub fn build(
     l: Loaded,
 ) -> Result<(Sim, Option<checkpoint::Loaded>), Failure> {
     let scene = l.scene;
-    let layers = scene.walls.as_ref().map(|w| wall_layers(&scene, w));
-    let n_wall = layers.as_ref().map_or(0, |l| l[0].len() + l[1].len());
+    let bulk = scene.walls.as_ref().map(|w| wall_layers(&scene, w));
+    let n_wall = bulk
+        .as_ref()
+        .map_or(0, |b| b.layers[0].len() + b.layers[1].len());
     let bx = engine_box(&scene);
     let (dec, skin, la_grid) = decompose(t, &o.scene, &scene, &bx)?;
     let species = species_table(&scene);
@@ -153,8 +158,8 @@ pub fn build(
     let (start_step, wall_offset) = match &l.restart {
         None => {
             initial_particles(t, &scene, &dec, &species, &mut p);
-            if let Some(layers) = &layers {
-                wall_particles(t, &scene, &dec, layers, &mut p);
+            if let Some(b) = &bulk {
+                wall_particles(t, &scene, &dec, &b.layers, &mut p);
             }
             (0, 0.0)
         }
@@ -182,7 +187,12 @@ pub fn build(
         skin,
     );
     engine.step = start_step;
-    engine.walls = scene.walls.as_ref().map(|w| engine_walls(&scene, w));
+    if let (Some(w), Some(b)) = (&scene.walls, &bulk) {
+        engine.walls = Some(engine_walls(&scene, w, b, &engine.species, n_free));
+    }
+    if let Some(c) = &l.restart {
+        restore_controllers(t, &mut engine, c)?;
+    }
     if let Some(grid) = la_grid {
         let th = &scene.thermostat;
         engine.enable_lowe_andersen(
@@ -254,17 +264,88 @@ fn decompose(
     Ok((dec, skin, Some(grid)))
 }
 
-fn engine_walls(scene: &Scene, w: &config::Walls) -> Walls {
+fn engine_walls(
+    scene: &Scene,
+    w: &config::Walls,
+    bulk: &Bulk,
+    species: &SpeciesTable,
+    n_free: usize,
+) -> Walls {
     let reflection = match w.reflection {
         Reflection::BounceBack => walls::Reflection::BounceBack,
         Reflection::Specular => walls::Reflection::Specular,
     };
-    Walls::new(
-        scene.box_length[2],
-        [w.lower_velocity, w.upper_velocity],
-        reflection,
-    )
+    let velocity = [w.lower_velocity, w.upper_velocity];
+    let mut walls = Walls::new(scene.box_length[2], velocity, reflection);
+    walls.boundary = boundary_force(scene, w, bulk, species, n_free);
+    walls
 }
+
+/// FBC's or EBC's boundary force (`physics/wall_force.rs`): the fluid's a and density, and
+/// for EBC the bulk's g(r).
+fn boundary_force(
+    scene: &Scene,
+    w: &config::Walls,
+    bulk: &Bulk,
+    species: &SpeciesTable,
+    n_free: usize,
+) -> Option<BoundaryForce> {
+    let (n, rc, l) = (scene.density, scene.rc, scene.box_length);
+    let a = scene.species[0].a;
+    let normal = match (w.boundary, &bulk.rdf) {
+        (WallBoundary::Particles, _) => return None,
+        (WallBoundary::Ebc, Some((r, g))) => NormalTable::from_rdf(n, a, rc, r, g, NORMAL_NODES),
+        _ => NormalTable::uniform(n, a, rc, NORMAL_NODES),
+    };
+    let a_of = species_a(scene);
+    let bins = w.density_bins as usize;
+    let spec = BoundarySpec {
+        gap: l[2],
+        rc,
+        normal,
+        species_scale: a_of
+            .iter()
+            .map(|&s| if a > 0.0 { (s / a).sqrt() } else { 1.0 })
+            .collect(),
+        species_free: species.frozen.iter().map(|&f| !f).collect(),
+        density: (w.density_gain > 0.0).then(|| DensityControl {
+            bins,
+            gain: w.density_gain,
+            correction: [vec![0.0; bins], vec![0.0; bins]],
+        }),
+        shear: (w.shear_gain > 0.0).then_some(ShearControl {
+            range: w.shear_range,
+            power: w.shear_power,
+            gain: w.shear_gain,
+            force: [[0.0; 2]; 2],
+        }),
+        update_every: w.update_every,
+        wall_velocity: [w.lower_velocity, w.upper_velocity],
+        n_free: n_free as f64,
+        area: l[0] * l[1],
+    };
+    Some(BoundaryForce::new(spec))
+}
+
+/// The wall controllers continue from the checkpoint's state; rank 0 takes the sums.
+fn restore_controllers(
+    t: &dyn Transport,
+    engine: &mut Engine,
+    c: &checkpoint::Loaded,
+) -> Result<(), Failure> {
+    let b = engine.walls.as_mut().and_then(|w| w.boundary.as_mut());
+    let r = match (b.filter(|b| b.has_controllers()), &c.controllers) {
+        (None, None) => Ok(()),
+        (Some(b), Some((values, sums))) => b.restore(values, sums, t.rank() == 0),
+        _ => {
+            Err("the checkpoint's wall controllers do not match the scene's walls.boundary".into())
+        }
+    };
+    r.map_err(Failure::Input)
+}
+
+/// Nodes of the tabulated normal wall force over [0, rc].
+const NORMAL_NODES: usize = 200;
 
 /// The engine's box: the scene's, or with walls the gap plus a frozen layer beyond each
 /// surface (`physics/walls.rs`).
@@ -293,12 +374,13 @@ fn species_table(scene: &Scene) -> SpeciesTable {
     t
 }
 
-/// The conservative a of each species of [`species_table`] (the wall particles' is the
-/// fluid's).
+/// The conservative a of each species of [`species_table`]: the wall particles' is the
+/// fluid's, or 0 with FBC and EBC, whose boundary force replaces it.
 fn species_a(scene: &Scene) -> Vec<f64> {
     let mut a: Vec<f64> = scene.species.iter().map(|s| s.a).collect();
-    if scene.walls.is_some() {
-        a.push(scene.species[0].a);
+    if let Some(w) = &scene.walls {
+        let plain = w.boundary == WallBoundary::Particles;
+        a.push(if plain { scene.species[0].a } else { 0.0 });
     }
     a
 }

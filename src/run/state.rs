@@ -63,6 +63,17 @@ pub fn write_snapshot(t: &dyn Transport, sim: &mut Sim) -> Result<(), String> {
 /// Rank 0 writes the checkpoint; every rank learns whether that worked.
 pub fn write_checkpoint(t: &dyn Transport, sim: &mut Sim, wall: f64) -> Result<(), Failure> {
     let e = &sim.engine;
+    // The controllers' sums over all ranks; each rank keeps its own part running.
+    let controllers = e
+        .walls
+        .as_ref()
+        .and_then(|w| w.boundary.as_ref())
+        .filter(|b| b.has_controllers())
+        .map(|b| {
+            let mut sums = b.sums().to_vec();
+            t.sum_i64(&mut sums);
+            (b.state(), sums)
+        });
     checkpoint::pack_local(&e.p, e.built_positions(), &mut sim.rows);
     t.gather_f64(&sim.rows, &mut sim.gathered);
     let width = checkpoint::layout(e.p.extra_stride).width;
@@ -77,6 +88,9 @@ pub fn write_checkpoint(t: &dyn Transport, sim: &mut Sim, wall: f64) -> Result<(
             width,
             &sim.observer.to_state(),
             &sim.resolved,
+            controllers
+                .as_ref()
+                .map(|(v, s)| (v.as_slice(), s.as_slice())),
         )
     } else {
         Ok(())

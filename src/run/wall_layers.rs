@@ -4,8 +4,9 @@
 //! the layers to the bit.
 
 use crate::comm::local::LocalTransport;
-use crate::config::{Scene, Walls};
+use crate::config::{Scene, WallBoundary, Walls};
 use crate::domain::{Decomposition, SimBox};
+use crate::observe::rdf::Rdf;
 use crate::particles::{Particles, NO_BODY};
 use crate::physics::external::ExternalForces;
 use crate::physics::init::initial_state;
@@ -14,9 +15,23 @@ use crate::sim::{Engine, SpeciesTable};
 /// Seeds the bulk apart from the fluid's own initial state.
 const BULK_SEED: u64 = 0x5741_4c4c;
 
-/// Positions of the lower and upper layer in the engine's box (height h + 2 t, see
-/// `physics/walls.rs`): the lower one in [h + t, h + 2 t), the upper one in [h, h + t).
-pub fn wall_layers(scene: &Scene, w: &Walls) -> [Vec<[f64; 3]>; 2] {
+/// Frames of the bulk that g(r) is averaged over (EBC), and the steps between them.
+const RDF_FRAMES: u64 = 100;
+const RDF_SPACING: u64 = 10;
+/// Bins of g(r) over [0, rc).
+const RDF_BINS: usize = 50;
+
+/// What the bulk run gives the walls.
+pub struct Bulk {
+    /// Positions of the lower and upper layer in the engine's box (height h + 2 t, see
+    /// `physics/walls.rs`): the lower one in [h + t, h + 2 t), the upper one in [h, h + t).
+    pub layers: [Vec<[f64; 3]>; 2],
+    /// EBC: the bulk's g(r) within rc, (bin centres, g), averaged over the frames after the
+    /// layers were cut.
+    pub rdf: Option<(Vec<f64>, Vec<f64>)>,
+}
+
+pub fn wall_layers(scene: &Scene, w: &Walls) -> Bulk {
     let (l, rc, t) = (scene.box_length, scene.rc, w.thickness);
     let h = l[2];
     // The equilibrium structure depends on a, n and kT only, so the bulk may take the usual
@@ -65,5 +80,18 @@ pub fn wall_layers(scene: &Scene, w: &Walls) -> [Vec<[f64; 3]>; 2] {
             layers[1].push([q[0], q[1], h + q[2] - t]);
         }
     }
-    layers
+    let rdf = (w.boundary == WallBoundary::Ebc).then(|| {
+        let mut g = Rdf::new(rc, RDF_BINS);
+        let mut flat = Vec::with_capacity(3 * e.p.n_local);
+        for _ in 0..RDF_FRAMES {
+            for _ in 0..RDF_SPACING {
+                e.step(&t1);
+            }
+            flat.clear();
+            flat.extend(e.p.x[..e.p.n_local].iter().flatten());
+            g.sample(&flat, &bulk);
+        }
+        g.result()
+    });
+    Bulk { layers, rdf }
 }

@@ -1,0 +1,496 @@
+//! The boundary forces of the two wall models of the paper's Table IV (design note
+//! `walls.md`). They act on free particles within rc of a surface in place of the frozen
+//! layers' conservative force; the layers keep their dissipative and random forces, which
+//! carry the wall's velocity into the fluid.
+//! - **FBC** (Pivkin and Karniadakis, J. Comput. Phys. 207, 114 (2005); adaptive: PRL 96,
+//!   206001 (2006)): the normal force of a uniform half-space of number density n beyond
+//!   the surface, F(h) = pi n a (rc - h)^3 (rc + 3 h) / (12 rc) at distance h, plus a
+//!   correction per bin of h, raised where the fluid crowds and lowered where it thins,
+//!   until the density next to the wall is that of the interior.
+//! - **EBC** (Fedosov, Pivkin and Karniadakis, J. Comput. Phys. 227, 2540 (2008)): the
+//!   normal force of a half-space with the fluid's own structure,
+//!   F(h) = n \int_{r > h} g(r) a (1 - r/rc) cos(theta) dV = pi n \int_h^rc g(r) a (1 - r/rc)
+//!   (r^2 - h^2) dr (the cap integral done over the polar angle first; g = 1 gives FBC's),
+//!   plus an adaptive shear force: the tangential velocity of two bins next to the surface
+//!   extrapolated to it, v_s = 1.5 v_0 - 0.5 v_1, drives an integral controller
+//!   F_s += K (v_s - U_w), and each particle at h < r_s feels -F_s (1 - h / r_s)^p.
+//!
+//! The controllers change only from integer sums over all ranks (the caller reduces
+//! [`BoundaryForce::sums_mut`] before [`BoundaryForce::update`]), so the forces, and with
+//! them the trajectory, are the same bits on any rank count.
+
+use crate::particles::Particles;
+use std::f64::consts::PI;
+
+/// Velocities enter the shear controller's sums in fixed point with this scale.
+const VELOCITY_SCALE: f64 = (1u64 << 32) as f64;
+
+/// F(h) at equally spaced h in [0, rc], linearly interpolated; 0 from rc on.
+#[derive(Clone, Debug)]
+pub struct NormalTable {
+    rc: f64,
+    inv_dh: f64,
+    f: Vec<f64>,
+}
+
+impl NormalTable {
+    fn tabulate(rc: f64, nodes: usize, force: impl Fn(f64) -> f64) -> Self {
+        let dh = rc / nodes as f64;
+        NormalTable {
+            rc,
+            inv_dh: 1.0 / dh,
+            f: (0..=nodes).map(|k| force(k as f64 * dh)).collect(),
+        }
+    }
+
+    /// FBC: a uniform half-space of number density `n`.
+    pub fn uniform(n: f64, a: f64, rc: f64, nodes: usize) -> Self {
+        Self::tabulate(rc, nodes, |h| {
+            PI * n * a * (rc - h).powi(3) * (rc + 3.0 * h) / (12.0 * rc)
+        })
+    }
+
+    /// EBC: a half-space with radial distribution `g` (tabulated at bin centres `r`).
+    pub fn from_rdf(n: f64, a: f64, rc: f64, r: &[f64], g: &[f64], nodes: usize) -> Self {
+        let g_at = |x: f64| interpolate(r, g, x);
+        Self::tabulate(rc, nodes, |h| {
+            // Composite Simpson over [h, rc]; the integrand is smooth where g is.
+            let m = 400;
+            let dr = (rc - h) / m as f64;
+            let f = |x: f64| g_at(x) * a * (1.0 - x / rc) * (x * x - h * h);
+            let mut s = f(h) + f(rc);
+            for k in 1..m {
+                let w = if k % 2 == 1 { 4.0 } else { 2.0 };
+                s += w * f(h + k as f64 * dr);
+            }
+            PI * n * s * dr / 3.0
+        })
+    }
+
+    #[inline]
+    pub fn at(&self, h: f64) -> f64 {
+        if h >= self.rc {
+            return 0.0;
+        }
+        let s = h.max(0.0) * self.inv_dh;
+        let k = (s as usize).min(self.f.len() - 2);
+        let t = s - k as f64;
+        self.f[k] * (1.0 - t) + self.f[k + 1] * t
+    }
+}
+
+/// Piecewise-linear interpolation through (x_k, y_k), constant beyond the ends.
+fn interpolate(x: &[f64], y: &[f64], at: f64) -> f64 {
+    if at <= x[0] {
+        return y[0];
+    }
+    match x.iter().position(|&xk| xk >= at) {
+        None => y[y.len() - 1],
+        Some(k) => {
+            let t = (at - x[k - 1]) / (x[k] - x[k - 1]);
+            y[k - 1] * (1.0 - t) + y[k] * t
+        }
+    }
+}
+
+/// FBC's adaptive density correction: per wall, `bins` bins over 0 <= h < rc.
+#[derive(Clone, Debug)]
+pub struct DensityControl {
+    pub bins: usize,
+    pub gain: f64,
+    /// Added normal force per wall and bin (into the fluid).
+    pub correction: [Vec<f64>; 2],
+}
+
+/// EBC's adaptive shear force: per wall, two bins over 0 < h < `range`.
+#[derive(Clone, Debug)]
+pub struct ShearControl {
+    pub range: f64,
+    pub power: f64,
+    pub gain: f64,
+    /// The tangential force F_s of each wall (x, y).
+    pub force: [[f64; 2]; 2],
+}
+
+/// What a wall model asks of [`BoundaryForce`].
+pub struct BoundarySpec {
+    pub gap: f64,
+    pub rc: f64,
+    pub normal: NormalTable,
+    /// Scale of the normal force per species (sqrt(a_s / a_fluid)).
+    pub species_scale: Vec<f64>,
+    /// Which species move (the frozen ones feel no boundary force).
+    pub species_free: Vec<bool>,
+    pub density: Option<DensityControl>,
+    pub shear: Option<ShearControl>,
+    pub update_every: u64,
+    pub wall_velocity: [[f64; 3]; 2],
+    /// Free particles in the gap (for the interior density FBC aims at).
+    pub n_free: f64,
+    /// Area of a wall, Lx Ly.
+    pub area: f64,
+}
+
+/// The boundary force of FBC or EBC with its controllers.
+pub struct BoundaryForce {
+    pub spec: BoundarySpec,
+    /// This rank's sums since the last update: density counts (2 bins_d), then per wall
+    /// the shear bins' (count, vx, vy) twice.
+    sums: Vec<i64>,
+    /// Steps sampled since the last update (the same on every rank).
+    pub sampled: u64,
+    /// Controller updates done.
+    pub updates: u64,
+}
+
+impl BoundaryForce {
+    pub fn new(spec: BoundarySpec) -> Self {
+        let n =
+            spec.density.as_ref().map_or(0, |d| 2 * d.bins) + spec.shear.as_ref().map_or(0, |_| 12);
+        BoundaryForce {
+            spec,
+            sums: vec![0; n],
+            sampled: 0,
+            updates: 0,
+        }
+    }
+
+    pub fn has_controllers(&self) -> bool {
+        !self.sums.is_empty()
+    }
+
+    /// Which wall is nearer to `z`, and the distance to it.
+    #[inline]
+    fn nearest(&self, z: f64) -> (usize, f64) {
+        let up = self.spec.gap - z;
+        if z <= up {
+            (0, z)
+        } else {
+            (1, up)
+        }
+    }
+
+    /// Adds the boundary force to each free particle's `f`; the wall's reaction over `dt`
+    /// goes to `momentum` (the wall's drag).
+    pub fn apply(
+        &self,
+        x: &[[f64; 3]],
+        species: &[u16],
+        f: &mut [[f64; 3]],
+        momentum: &mut [[f64; 3]; 2],
+        dt: f64,
+    ) {
+        let s = &self.spec;
+        let shear_range = s.shear.as_ref().map_or(0.0, |c| c.range);
+        let reach = s.rc.max(shear_range);
+        for (i, fi) in f.iter_mut().enumerate() {
+            let sp = species[i] as usize;
+            if !s.species_free[sp] {
+                continue;
+            }
+            let scale = s.species_scale[sp];
+            let (w, h) = self.nearest(x[i][2]);
+            if h >= reach {
+                continue;
+            }
+            // Into the fluid: +z from the lower wall, -z from the upper one.
+            let sign = if w == 0 { 1.0 } else { -1.0 };
+            let mut normal = s.normal.at(h);
+            if let (Some(d), true) = (&s.density, h < s.rc) {
+                let bin = ((h / s.rc * d.bins as f64) as usize).min(d.bins - 1);
+                normal += d.correction[w][bin];
+            }
+            let mut add = [0.0, 0.0, sign * normal * scale];
+            if let (Some(c), true) = (&s.shear, h < shear_range) {
+                let weight = (1.0 - h / c.range).powf(c.power);
+                add[0] -= c.force[w][0] * weight;
+                add[1] -= c.force[w][1] * weight;
+            }
+            for k in 0..3 {
+                fi[k] += add[k];
+                momentum[w][k] -= add[k] * dt;
+            }
+        }
+    }
+
+    /// One step's sample of the controllers' integer sums, from this rank's particles.
+    pub fn sample(&mut self, p: &Particles) {
+        if !self.has_controllers() {
+            return;
+        }
+        self.sampled += 1;
+        let s = &self.spec;
+        let nd = s.density.as_ref().map_or(0, |d| d.bins);
+        for i in 0..p.n_local {
+            if !s.species_free[p.species[i] as usize] {
+                continue;
+            }
+            let (w, h) = self.nearest(p.x[i][2]);
+            if nd > 0 && h < s.rc {
+                let bin = ((h / s.rc * nd as f64) as usize).min(nd - 1);
+                self.sums[w * nd + bin] += 1;
+            }
+            if let Some(c) = &s.shear {
+                if h < c.range {
+                    let bin = ((2.0 * h / c.range) as usize).min(1);
+                    let k = 2 * nd + 6 * w + 3 * bin;
+                    self.sums[k] += 1;
+                    self.sums[k + 1] += (p.v[i][0] * VELOCITY_SCALE).round() as i64;
+                    self.sums[k + 2] += (p.v[i][1] * VELOCITY_SCALE).round() as i64;
+                }
+            }
+        }
+    }
+
+    pub fn due(&self, step: u64) -> bool {
+        self.has_controllers() && step.is_multiple_of(self.spec.update_every)
+    }
+
+    /// This rank's sums; the caller sums them over ranks in place before [`Self::update`].
+    pub fn sums_mut(&mut self) -> &mut [i64] {
+        &mut self.sums
+    }
+
+    pub fn sums(&self) -> &[i64] {
+        &self.sums
+    }
+
+    /// Updates the controllers from the globally summed `sums` (then zero on every rank).
+    pub fn update(&mut self) {
+        let samples = self.sampled.max(1) as f64;
+        let s = &mut self.spec;
+        let nd = s.density.as_ref().map_or(0, |d| d.bins);
+        if let Some(d) = &mut s.density {
+            let vol = s.area * s.rc / nd as f64;
+            let near: i64 = self.sums[..2 * nd].iter().sum();
+            // The interior's density: what the bins within rc of a wall do not hold.
+            let interior = (s.n_free - near as f64 / samples) / (s.area * (s.gap - 2.0 * s.rc));
+            if interior > 0.0 {
+                for w in 0..2 {
+                    for b in 0..nd {
+                        let n = self.sums[w * nd + b] as f64 / samples / vol;
+                        d.correction[w][b] += d.gain * (n / interior - 1.0);
+                    }
+                }
+            }
+        }
+        if let Some(c) = &mut s.shear {
+            for w in 0..2 {
+                let k = 2 * nd + 6 * w;
+                let mean = |b: usize, comp: usize| {
+                    let count = self.sums[k + 3 * b];
+                    (count > 0).then(|| {
+                        self.sums[k + 3 * b + 1 + comp] as f64 / VELOCITY_SCALE / count as f64
+                    })
+                };
+                for comp in 0..2 {
+                    if let (Some(v0), Some(v1)) = (mean(0, comp), mean(1, comp)) {
+                        let slip = 1.5 * v0 - 0.5 * v1 - s.wall_velocity[w][comp];
+                        c.force[w][comp] += c.gain * slip;
+                    }
+                }
+            }
+        }
+        self.sums.iter_mut().for_each(|x| *x = 0);
+        self.sampled = 0;
+        self.updates += 1;
+    }
+
+    /// The controllers' state for a checkpoint: (values, globally summed `sums`, which the
+    /// caller reduces). Values: updates, sampled, the density corrections, the shear forces.
+    pub fn state(&self) -> Vec<f64> {
+        let mut v = vec![self.updates as f64, self.sampled as f64];
+        if let Some(d) = &self.spec.density {
+            v.extend(d.correction.iter().flatten());
+        }
+        if let Some(c) = &self.spec.shear {
+            v.extend(c.force.iter().flatten());
+        }
+        v
+    }
+
+    /// Restores [`Self::state`]; `sums` (the global sums at the checkpoint) go to the rank
+    /// that passes `owner` (any one rank), the others start from zero.
+    pub fn restore(&mut self, values: &[f64], sums: &[i64], owner: bool) -> Result<(), String> {
+        let bad = || "wall controller state in the checkpoint does not match the scene".to_string();
+        if values.len() != self.state().len() || sums.len() != self.sums.len() {
+            return Err(bad());
+        }
+        self.updates = values[0] as u64;
+        self.sampled = values[1] as u64;
+        let mut at = 2;
+        if let Some(d) = &mut self.spec.density {
+            for x in d.correction.iter_mut().flatten() {
+                *x = values[at];
+                at += 1;
+            }
+        }
+        if let Some(c) = &mut self.spec.shear {
+            for x in c.force.iter_mut().flatten() {
+                *x = values[at];
+                at += 1;
+            }
+        }
+        for (x, &y) in self.sums.iter_mut().zip(sums) {
+            *x = if owner { y } else { 0 };
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::particles::NO_BODY;
+
+    /// The cap integral with g = 1 is the closed form, and the closed form is the direct
+    /// sum of a(1 - r/rc) cos(theta) over a fine lattice filling the half-space.
+    #[test]
+    fn normal_force_of_a_uniform_half_space() {
+        let (n, a, rc) = (3.0, 25.0, 1.0);
+        let u = NormalTable::uniform(n, a, rc, 100);
+        let r: Vec<f64> = (0..50).map(|k| (k as f64 + 0.5) / 50.0).collect();
+        let g = vec![1.0; 50];
+        let e = NormalTable::from_rdf(n, a, rc, &r, &g, 100);
+        for k in 0..=20 {
+            let h = k as f64 * 0.05;
+            assert!(
+                (u.at(h) - e.at(h)).abs() < 1e-9,
+                "h {h}: {} {}",
+                u.at(h),
+                e.at(h)
+            );
+        }
+        assert_eq!(u.at(1.0), 0.0);
+        // pi n a / 12 at contact.
+        assert!((u.at(0.0) - PI * 75.0 / 12.0).abs() < 1e-12);
+        // A lattice of spacing d, density 1/d^3, beyond z = h = 0.3.
+        let (d, h) = (0.02, 0.3);
+        let m = (rc / d) as i64 + 1;
+        let mut sum = 0.0;
+        for i in -m..=m {
+            for j in -m..=m {
+                for k in 0..=m {
+                    let q = [i as f64 * d, j as f64 * d, h + (k as f64 + 0.5) * d];
+                    let r = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt();
+                    if r < rc {
+                        sum += a * (1.0 - r / rc) * q[2] / r;
+                    }
+                }
+            }
+        }
+        let lattice = sum * d.powi(3);
+        let exact = u.at(h) / n;
+        assert!((lattice / exact - 1.0).abs() < 5e-3, "{lattice} {exact}");
+    }
+
+    fn spec(density: Option<DensityControl>, shear: Option<ShearControl>) -> BoundarySpec {
+        BoundarySpec {
+            gap: 5.0,
+            rc: 1.0,
+            normal: NormalTable::uniform(3.0, 25.0, 1.0, 100),
+            species_scale: vec![1.0, 1.0],
+            species_free: vec![true, false],
+            density,
+            shear,
+            update_every: 10,
+            wall_velocity: [[0.0; 3], [0.5, 0.0, 0.0]],
+            n_free: 4.0,
+            area: 1.0,
+        }
+    }
+
+    fn particles(at: &[([f64; 3], [f64; 3], u16)]) -> Particles {
+        let mut p = Particles::with_capacity(at.len(), 0);
+        for (k, (x, v, s)) in at.iter().enumerate() {
+            p.push_local(k as u32, *s, NO_BODY, *x, *v, *v, [0.0; 3], [0; 3], &[]);
+        }
+        p
+    }
+
+    /// The force points into the fluid from each wall, frozen species feel none, and the
+    /// walls take the reaction.
+    #[test]
+    fn the_normal_force_pushes_into_the_fluid_and_the_wall_takes_the_reaction() {
+        let b = BoundaryForce::new(spec(None, None));
+        let p = particles(&[
+            ([0.5, 0.5, 0.2], [0.0; 3], 0),
+            ([0.5, 0.5, 4.9], [0.0; 3], 0),
+            ([0.5, 0.5, 2.5], [0.0; 3], 0),
+            ([0.5, 0.5, 0.1], [0.0; 3], 1),
+        ]);
+        let mut f = vec![[0.0; 3]; 4];
+        let mut q = [[0.0; 3]; 2];
+        b.apply(&p.x, &p.species, &mut f, &mut q, 0.1);
+        let n = &b.spec.normal;
+        assert_eq!(f[0], [0.0, 0.0, n.at(0.2)]);
+        assert!((f[1][2] + n.at(0.1)).abs() < 1e-12, "{:?}", f[1]);
+        assert_eq!(f[2], [0.0; 3]);
+        assert_eq!(f[3], [0.0; 3]);
+        assert!((q[0][2] + 0.1 * n.at(0.2)).abs() < 1e-12);
+        assert!((q[1][2] - 0.1 * f[1][2].abs()).abs() < 1e-12);
+    }
+
+    /// The shear controller: fluid faster than the upper wall near it raises F_s, which
+    /// then slows the particles there; the sums are reset after the update.
+    #[test]
+    fn the_shear_controller_opposes_slip() {
+        let c = ShearControl {
+            range: 1.0,
+            power: 2.0,
+            gain: 2.0,
+            force: [[0.0; 2]; 2],
+        };
+        let mut b = BoundaryForce::new(spec(None, Some(c)));
+        // Upper wall at 0.5: bins at h 0.25 (v 0.8) and 0.75 (v 0.7): v_s = 0.85.
+        let p = particles(&[
+            ([0.5, 0.5, 4.75], [0.8, 0.0, 0.0], 0),
+            ([0.5, 0.5, 4.25], [0.7, 0.0, 0.0], 0),
+        ]);
+        b.sample(&p);
+        b.update();
+        let fs = b.spec.shear.as_ref().unwrap().force[1];
+        assert!((fs[0] - 2.0 * 0.35).abs() < 1e-9 && fs[1] == 0.0, "{fs:?}");
+        assert_eq!(b.spec.shear.as_ref().unwrap().force[0], [0.0; 2]);
+        assert!(b.sums().iter().all(|&s| s == 0));
+        let mut f = vec![[0.0; 3]; 2];
+        b.apply(&p.x, &p.species, &mut f, &mut [[0.0; 3]; 2], 0.1);
+        assert!((f[0][0] + 0.7 * 0.75f64.powi(2)).abs() < 1e-9, "{:?}", f[0]);
+    }
+
+    /// The density controller raises the correction in a crowded bin and lowers it in an
+    /// empty one; the state survives a restore.
+    #[test]
+    fn the_density_controller_flattens_and_restores() {
+        let d = DensityControl {
+            bins: 2,
+            gain: 1.0,
+            correction: [vec![0.0; 2], vec![0.0; 2]],
+        };
+        let mut b = BoundaryForce::new(spec(Some(d), None));
+        // 4 free particles, gap 5, area 1: interior 3 rc long. Two in the lower wall's first
+        // bin (volume 0.5), none elsewhere near a wall: interior density 2/3.
+        let p = particles(&[
+            ([0.5, 0.5, 0.1], [0.0; 3], 0),
+            ([0.5, 0.5, 0.3], [0.0; 3], 0),
+            ([0.5, 0.5, 2.0], [0.0; 3], 0),
+            ([0.5, 0.5, 3.0], [0.0; 3], 0),
+        ]);
+        b.sample(&p);
+        b.update();
+        let c = b.spec.density.as_ref().unwrap().correction.clone();
+        assert!((c[0][0] - (4.0 / (2.0 / 3.0) - 1.0)).abs() < 1e-12, "{c:?}");
+        assert_eq!([c[0][1], c[1][0], c[1][1]], [-1.0; 3]);
+        let mut again = BoundaryForce::new(spec(
+            Some(DensityControl {
+                bins: 2,
+                gain: 1.0,
+                correction: [vec![0.0; 2], vec![0.0; 2]],
+            }),
+            None,
+        ));
+        again.restore(&b.state(), b.sums(), true).unwrap();
+        assert_eq!(again.state(), b.state());
+        assert!(again.restore(&[0.0], b.sums(), true).is_err());
+    }
+}
