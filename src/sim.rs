@@ -364,6 +364,7 @@ impl Engine {
         self.timers.lap(Section::Integrate);
         if self.la.is_some() {
             self.lowe_andersen_step(t);
+            self.walls_take_exchanges();
         }
         self.controllers(t);
         self.check_finite();
@@ -639,6 +640,15 @@ impl Engine {
         }
         if let Some(w) = &mut self.walls {
             w.apply_boundary(&mut self.p, self.dt);
+        }
+    }
+
+    /// With walls, the last two bodies of Lowe-Andersen's impulses are the walls: their
+    /// exchanges join the walls' momentum, summed over every step like the reflections.
+    fn walls_take_exchanges(&mut self) {
+        if let (Some(w), Some(la)) = (&mut self.walls, &self.la) {
+            let nb = la.impulse.len() - 2;
+            w.add_momentum([la.impulse[nb], la.impulse[nb + 1]]);
         }
     }
 

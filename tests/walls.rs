@@ -82,9 +82,42 @@ fn walls_are_byte_identical_on_1_2_3_4_ranks_and_across_a_restart() {
         // The controllers were active: 6 updates done, 25 steps summed, a correction made.
         let state = read_f64(&ckpt, "/checkpoint/controllers/state");
         assert_eq!(&state[..2], &[6.0, 25.0], "{boundary}: {state:?}");
-        assert!(state[2..].iter().any(|&c| c != 0.0), "{boundary}: {state:?}");
-        assert!(read_i64(&ckpt, "/checkpoint/controllers/sums").iter().any(|&s| s != 0));
+        assert!(
+            state[2..].iter().any(|&c| c != 0.0),
+            "{boundary}: {state:?}"
+        );
+        assert!(read_i64(&ckpt, "/checkpoint/controllers/sums")
+            .iter()
+            .any(|&s| s != 0));
     }
+}
+
+/// Lowe-Andersen between walls (beyond the paper): the wall particles take part in the
+/// exchanges with their wall's velocity; the same bits on 1-3 ranks (3 is the most this
+/// box's six thermostat columns allow) and across a restart from 2 ranks on 3.
+#[test]
+fn lowe_andersen_walls_are_byte_identical_on_1_2_3_ranks_and_across_a_restart() {
+    let dir = scratch("walls-la");
+    let text = WALLED.replace(
+        "kind = \"dpd\"\ngamma = 4.5",
+        "kind = \"lowe-andersen\"\nrate = 20",
+    );
+    assert!(text.contains("lowe-andersen"));
+    let scene = write(&dir, "scene.toml", &text);
+    let scene = scene.to_str().unwrap();
+    let mut reference = None;
+    for n in [1, 2, 3] {
+        let out = dir.join(format!("r{n}.h5"));
+        run_quiet(n, scene, &out);
+        assert_eq!(result(&out, "wall_escapes").0, 0.0, "{n} ranks");
+        let state = final_state_bits(&out);
+        match &reference {
+            None => reference = Some(state),
+            Some(r) => assert!(*r == state, "Lowe-Andersen walls differ on {n} ranks"),
+        }
+    }
+    let second = run_split(&dir, scene, 325, 2, 3);
+    assert!(final_state_bits(&second) == reference.unwrap());
 }
 
 /// Couette flow between walls at -U and +U: the profile is linear with slope 2U/H, the
@@ -203,12 +236,18 @@ fn what_walls_cannot_take_is_a_one_line_error() {
             "walls.thickness=0.5",
             vec!["'walls.thickness'", "at least rc"],
         ),
-        ("walls.boundary=\"lattice\"", vec!["'walls.boundary'", "one of"]),
+        (
+            "walls.boundary=\"lattice\"",
+            vec!["'walls.boundary'", "one of"],
+        ),
         (
             "walls.density_gain=1",
             vec!["'walls.density_gain'", "\"fbc\" or \"ebc\""],
         ),
-        ("box.length=[9, 6, 2]", vec!["'box.length'", "at least 3 rc"]),
+        (
+            "box.length=[9, 6, 2]",
+            vec!["'box.length'", "at least 3 rc"],
+        ),
         (
             "particles[0].position=[4.5, 3.0, 0]",
             vec!["'particles[0].position'", "lower wall's surface"],
@@ -218,7 +257,10 @@ fn what_walls_cannot_take_is_a_one_line_error() {
             "walls.shear_range=3.5",
             vec!["'walls.shear_range'", "half the gap"],
         ),
-        ("walls.density_bins=0", vec!["'walls.density_bins'", "1 to 1000"]),
+        (
+            "walls.density_bins=0",
+            vec!["'walls.density_bins'", "1 to 1000"],
+        ),
         (
             "forcing.kind=\"reverse-poiseuille\"",
             vec!["'forcing.kind'", "[walls]"],

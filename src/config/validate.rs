@@ -47,7 +47,7 @@ pub fn scene(r: &mut Reader, s: Sections) -> Result<Scene, InputError> {
         None => Forcing::None,
     };
     if let Some(w) = &s.walls {
-        walls_fit(r, w, box_length, rc, forcing, th, &s.observe)?;
+        walls_fit(r, w, box_length, rc, forcing, &s.observe)?;
     }
     let reference = match (s.reference, &s.walls) {
         (Some(f), Some(w)) => Some(wall_reference(r, f, w, box_length, &particles, &s.species)?),
@@ -89,7 +89,6 @@ fn walls_fit(
     l: [f64; 3],
     rc: f64,
     forcing: Forcing,
-    th: &Thermostat,
     o: &ObserveSection,
 ) -> Result<(), InputError> {
     if w.thickness < rc {
@@ -114,13 +113,6 @@ fn walls_fit(
             "forcing.kind",
             "\"reverse-poiseuille\"",
             "cannot be combined with [walls] (z is not periodic): drive a channel with fluid.body_force",
-        ));
-    }
-    if th.kind == ThermostatKind::LoweAndersen {
-        return Err(r.err(
-            "thermostat.kind",
-            "\"lowe-andersen\"",
-            "walls work with \"dpd\" or \"none\" so far",
         ));
     }
     if o.rdf.is_some() {

@@ -171,7 +171,8 @@ impl Observer {
 
     /// Fills the buffer with this rank's partial sums. `impulse` is momentum given to each
     /// body outside the pair forces during the last step (Lowe-Andersen), `1/dt` times it
-    /// counts as drag.
+    /// counts as drag; `wall_force` is each wall's mean force since the last sample beyond
+    /// its particles' pair forces (reflections, boundary forces, exchanges).
     pub fn fill_local(
         &mut self,
         p: &Particles,
@@ -225,8 +226,9 @@ impl Observer {
                 }
             }
         }
+        // Lowe-Andersen's exchanges with the scene's bodies (the walls' are in `wall_force`).
         if self.spec.drag {
-            for (body, q) in impulse.iter().enumerate() {
+            for (body, q) in impulse.iter().take(self.spec.n_bodies).enumerate() {
                 for c in 0..3 {
                     b[l.drag + 3 * body + c] += q[c] * inv_dt;
                 }

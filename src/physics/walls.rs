@@ -137,6 +137,15 @@ impl Walls {
         }
     }
 
+    /// Momentum given to each wall outside the reflections (Lowe-Andersen's exchanges).
+    pub fn add_momentum(&mut self, q: [[f64; 3]; 2]) {
+        for w in 0..2 {
+            for k in 0..3 {
+                self.impulse[w][k] += q[w][k];
+            }
+        }
+    }
+
     /// The mean force the reflections gave each wall since the last call: their momentum
     /// over the time it was summed over.
     pub fn take_force(&mut self, dt: f64) -> [[f64; 3]; 2] {

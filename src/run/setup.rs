@@ -200,7 +200,8 @@ pub fn build(
             th.rate * dt,
             scene.kt,
             scene.run.seed,
-            scene.bodies.len(),
+            // The walls' particles are bodies after the scene's: their exchanges are drag.
+            scene.bodies.len() + 2 * scene.walls.is_some() as usize,
             th.frozen_own_mass,
         );
     }
