@@ -172,3 +172,58 @@ fn sigterm_writes_a_checkpoint_and_exits_cleanly() {
         ],
     );
 }
+
+/// A walled scene with a profile: the per-bin averagers behind the profile's error bars and
+/// temperature go into the checkpoint, so a restarted run (on another rank count) writes the
+/// same error bars as the uninterrupted one.
+#[test]
+fn walls_profile_errors_continue_across_a_restart() {
+    let dir = scratch("restart-profile");
+    let scene = write(
+        &dir,
+        "walled.toml",
+        r#"
+[box]
+length = [6, 6, 6]
+[fluid]
+density = 3.0
+body_force = [0.01, 0, 0]
+[thermostat]
+kind = "dpd"
+gamma = 4.5
+[walls]
+equilibrate = 100
+[run]
+dt = 0.01
+steps = 800
+equilibrate = 100
+seed = 17
+[observe]
+every = 5
+[observe.profile]
+bins = 6
+"#,
+    );
+    let scene = scene.to_str().unwrap();
+    let full = dir.join("full.h5");
+    run_quiet(1, scene, &full);
+    let second = run_split(&dir, scene, 400, 1, 2);
+    for name in [
+        "density",
+        "density_err",
+        "velocity",
+        "velocity_err",
+        "temperature",
+        "temperature_err",
+    ] {
+        let path = format!("/profile/{name}");
+        let (a, b) = (read_f64(&full, &path), read_f64(&second, &path));
+        assert_eq!(a.len(), b.len(), "{path}");
+        for (x, y) in a.iter().zip(&b) {
+            assert!(
+                x.is_finite() && (x - y).abs() <= 1e-9 * x.abs().max(1e-3),
+                "{path}: {a:?} vs {b:?}"
+            );
+        }
+    }
+}

@@ -65,9 +65,12 @@ pub struct Observer {
     /// Samples of the Poiseuille amplitude A (u = A shape(z) + c); mu = n g / (2 A).
     pub amplitude: BlockAverager,
     fit_weights: Vec<f64>,
-    /// Time-summed profile: per bin (count, mass, px, py, pz).
+    /// Time-summed profile: per bin (count, mass, px, py, pz, sum m v^2).
     pub profile_sum: Vec<f64>,
     pub profile_samples: u64,
+    /// Per-bin averagers of the instantaneous bin values, for the profile's error bars
+    /// (empty without a profile).
+    pub profile_bins: Vec<BinAveragers>,
     pub msd: Option<MsdTracker>,
     pub rdf: Option<rdf::Rdf>,
     pub samples: u64,
@@ -79,7 +82,42 @@ pub struct Observer {
     pub last_streaming: [f64; 3],
 }
 
-const PROFILE_FIELDS: usize = 5;
+const PROFILE_FIELDS: usize = 6;
+
+/// One profile bin's instantaneous values, sample by sample: the number density (count /
+/// bin volume), the mean velocity p / m (when the bin holds mass) and the peculiar
+/// temperature (sum m v^2 - |p|^2 / m) / (3 (count - 1)) (when it holds two particles or
+/// more).
+#[derive(Clone, Debug, Default)]
+pub struct BinAveragers {
+    pub density: BlockAverager,
+    pub velocity: [BlockAverager; 3],
+    pub temperature: BlockAverager,
+}
+
+impl BinAveragers {
+    fn all(&self) -> impl Iterator<Item = &BlockAverager> {
+        std::iter::once(&self.density)
+            .chain(self.velocity.iter())
+            .chain(std::iter::once(&self.temperature))
+    }
+
+    fn all_mut(&mut self) -> impl Iterator<Item = &mut BlockAverager> {
+        std::iter::once(&mut self.density)
+            .chain(self.velocity.iter_mut())
+            .chain(std::iter::once(&mut self.temperature))
+    }
+}
+
+/// The profile's error bars and temperature, from the per-bin averagers.
+pub struct ProfileErrors {
+    pub density_err: Vec<f64>,
+    /// [vx, vy, vz] error per bin.
+    pub velocity_err: Vec<[f64; 3]>,
+    /// Mean of the instantaneous bin temperatures, and its error (NaN without samples).
+    pub temperature: Vec<f64>,
+    pub temperature_err: Vec<f64>,
+}
 
 /// Result names of each wall's slip.
 const SLIP: [&str; 2] = ["slip_lower", "slip_upper"];
@@ -150,6 +188,7 @@ impl Observer {
             fit_weights,
             profile_sum: vec![0.0; PROFILE_FIELDS * bins],
             profile_samples: 0,
+            profile_bins: vec![BinAveragers::default(); bins],
             msd,
             rdf: spec.rdf.map(|(r, b, _)| rdf::Rdf::new(r, b)),
             samples: 0,
@@ -223,6 +262,7 @@ impl Observer {
                 for c in 0..3 {
                     b[k + 2 + c] += m * v[c];
                 }
+                b[k + 5] += m * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
             }
         }
         if self.spec.drag {
@@ -276,6 +316,22 @@ impl Observer {
                 *s += x;
             }
             self.profile_samples += 1;
+            let vol = self.bx.volume() / bins as f64;
+            for (bin, acc) in self.profile_bins.iter_mut().enumerate() {
+                let k = l.profile + PROFILE_FIELDS * bin;
+                let (count, m) = (b[k], b[k + 1]);
+                acc.density.push(count / vol);
+                if m > 0.0 {
+                    for c in 0..3 {
+                        acc.velocity[c].push(b[k + 2 + c] / m);
+                    }
+                }
+                if count >= 2.0 {
+                    let p2 = b[k + 2].powi(2) + b[k + 3].powi(2) + b[k + 4].powi(2);
+                    acc.temperature
+                        .push((b[k + 5] - p2 / m) / (3.0 * (count - 1.0)));
+                }
+            }
             if self.spec.viscosity.is_some() {
                 let mut a = 0.0;
                 for bin in 0..bins {
@@ -478,6 +534,26 @@ impl Observer {
         Some(out)
     }
 
+    /// Error bars of the profile (blocking over the samples of each bin) and its temperature.
+    pub fn profile_errors(&self) -> Option<ProfileErrors> {
+        self.spec.profile?;
+        let mut out = ProfileErrors {
+            density_err: Vec::new(),
+            velocity_err: Vec::new(),
+            temperature: Vec::new(),
+            temperature_err: Vec::new(),
+        };
+        for acc in &self.profile_bins {
+            out.density_err.push(acc.density.estimate().stderr);
+            out.velocity_err
+                .push(std::array::from_fn(|c| acc.velocity[c].estimate().stderr));
+            let t = acc.temperature.estimate();
+            out.temperature.push(t.mean);
+            out.temperature_err.push(t.stderr);
+        }
+        Some(out)
+    }
+
     /// RMS residual of the Poiseuille fit on the time-averaged profile, relative to u_max.
     pub fn poiseuille_residual(&self) -> Option<f64> {
         self.spec.viscosity?;
@@ -531,6 +607,10 @@ impl Observer {
             s.push(st.len() as f64);
             s.extend(st);
         }
+        // After everything else, so the entries before keep their places.
+        for a in self.profile_bins.iter().flat_map(BinAveragers::all) {
+            push(&mut s, a);
+        }
         s
     }
 
@@ -573,6 +653,12 @@ impl Observer {
         }
         if let Some(r) = &mut self.rdf {
             r.restore(&take(&mut at)?)?;
+        }
+        for a in self.profile_bins.iter_mut().flat_map(BinAveragers::all_mut) {
+            *a = BlockAverager::from_state(&take(&mut at)?);
+        }
+        if at != s.len() {
+            return Err(bad());
         }
         Ok(())
     }
@@ -624,6 +710,77 @@ pub fn poiseuille_weights(lz: f64, bins: usize, rc: f64) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn profile_spec(bins: usize) -> ObserveSpec {
+        ObserveSpec {
+            every: 1,
+            first: 0,
+            dt: 0.01,
+            kt: 1.0,
+            n_bodies: 0,
+            momentum: false,
+            drag: false,
+            streaming: false,
+            profile: Some((2, bins)),
+            viscosity: None,
+            msd: None,
+            rdf: None,
+            stokes: None,
+            relaxation: None,
+            walls: None,
+        }
+    }
+
+    /// Two bins filled by hand: the first with particles of known velocities, the second
+    /// with one particle (a density and a velocity, no temperature).
+    #[test]
+    fn bin_averagers_take_density_velocity_and_temperature_and_survive_a_checkpoint() {
+        let bx = SimBox::new([2.0, 3.0, 4.0]);
+        let mut ob = Observer::new(profile_spec(2), bx, 4);
+        let vol = bx.volume() / 2.0;
+        // Bin 0: three particles of mass 1 with vx = 1, 2, 3 (vy = vz = 0); bin 1: one at rest.
+        let vx = [1.0f64, 2.0, 3.0];
+        let samples = 40;
+        for step in 0..samples {
+            ob.buf.iter_mut().for_each(|x| *x = 0.0);
+            let k = ob.layout.profile;
+            let scale = 1.0 + ((7 * step) % 5) as f64 / 4.0;
+            ob.buf[k] = 3.0;
+            ob.buf[k + 1] = 3.0;
+            ob.buf[k + 2] = scale * vx.iter().sum::<f64>();
+            ob.buf[k + 5] = scale * scale * vx.iter().map(|v| v * v).sum::<f64>();
+            ob.buf[k + PROFILE_FIELDS] = 1.0;
+            ob.buf[k + PROFILE_FIELDS + 1] = 1.0;
+            ob.buf[0] = ob.buf[k + 5];
+            ob.buf[4] = 4.0;
+            ob.absorb(step);
+        }
+        let e = ob.profile_errors().unwrap();
+        let b0 = &ob.profile_bins[0];
+        assert_eq!(b0.density.mean(), 3.0 / vol);
+        assert_eq!(e.density_err[0], 0.0);
+        // Mean velocity 2 scale; peculiar temperature scale^2 sum (v - 2)^2 / 6 = scale^2 / 3.
+        let scales: Vec<f64> = (0..samples)
+            .map(|s| 1.0 + ((7 * s) % 5) as f64 / 4.0)
+            .collect();
+        let mean = |f: &dyn Fn(f64) -> f64| scales.iter().map(|&x| f(x)).sum::<f64>() / 40.0;
+        assert!((b0.velocity[0].mean() - mean(&|x| 2.0 * x)).abs() < 1e-12);
+        assert!(e.velocity_err[0][0] > 0.0 && e.velocity_err[0][1] == 0.0);
+        assert!((e.temperature[0] - mean(&|x| x * x / 3.0)).abs() < 1e-12);
+        assert!(e.temperature_err[0] > 0.0);
+        assert_eq!(ob.profile_bins[1].density.count(), samples);
+        assert_eq!(ob.profile_bins[1].velocity[0].count(), samples);
+        assert_eq!(ob.profile_bins[1].temperature.count(), 0);
+        assert!(e.temperature[1].is_nan());
+
+        let state = ob.to_state();
+        let mut back = Observer::new(profile_spec(2), bx, 4);
+        back.restore(&state).unwrap();
+        assert_eq!(back.to_state(), state);
+        assert!(back.restore(&state[..state.len() - 1]).is_err());
+        let mut other = Observer::new(profile_spec(3), bx, 4);
+        assert!(other.restore(&state).is_err());
+    }
 
     #[test]
     fn poiseuille_weights_recover_amplitude() {

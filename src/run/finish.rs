@@ -179,6 +179,19 @@ fn write_curves(out: &RunOutput, ob: &Observer) -> Result<(), String> {
         f.write_f64("/profile/velocity", &v, &[n, 3])?;
         f.set_attr_i64("/profile", "axis", axis as i64)?;
         f.set_attr_i64("/profile", "samples", ob.profile_samples as i64)?;
+        if let Some(e) = ob.profile_errors() {
+            f.write_f64("/profile/density_err", &e.density_err, &[n])?;
+            let v: Vec<f64> = e.velocity_err.iter().flatten().copied().collect();
+            f.write_f64("/profile/velocity_err", &v, &[n, 3])?;
+            f.write_f64("/profile/temperature", &e.temperature, &[n])?;
+            f.write_f64("/profile/temperature_err", &e.temperature_err, &[n])?;
+            f.set_attr_f64("/profile", "max_density_deviation", max_deviation(&rho))?;
+            f.set_attr_f64(
+                "/profile",
+                "temperature_spread",
+                max_deviation(&e.temperature),
+            )?;
+        }
         if let Some(res) = ob.poiseuille_residual() {
             f.set_attr_f64("/profile", "poiseuille_amplitude", ob.amplitude.mean())?;
             f.set_attr_f64("/profile", "poiseuille_rms_residual_over_umax", res)?;
@@ -200,4 +213,18 @@ fn write_curves(out: &RunOutput, ob: &Observer) -> Result<(), String> {
         f.set_attr_i64("/msd", "windows", m.n_curves as i64)?;
     }
     Ok(())
+}
+
+/// max over bins of |x_b / mean - 1|, the mean over the bins with a finite value (NaN when
+/// none has one, or their mean is 0: a run that sampled nothing).
+fn max_deviation(x: &[f64]) -> f64 {
+    let finite: Vec<f64> = x.iter().copied().filter(|v| v.is_finite()).collect();
+    let mean = finite.iter().sum::<f64>() / finite.len() as f64;
+    if finite.is_empty() || mean == 0.0 {
+        return f64::NAN;
+    }
+    finite
+        .iter()
+        .map(|v| (v / mean - 1.0).abs())
+        .fold(0.0, f64::max)
 }
