@@ -2,7 +2,7 @@
 import argparse
 import sys
 
-from . import fig2, h5run, la_stability, table2, validate
+from . import fig2, h5run, la_stability, table2, validate, walls
 
 
 def fluid_list(text):
@@ -63,6 +63,15 @@ def main(argv=None):
     s = sub.add_parser("validate", help="validate.sh's checks from OUT/{equilibrium,poiseuille,drag}.h5")
     s.add_argument("--out", required=True)
     s.set_defaults(run=validate.validate)
+
+    s = sub.add_parser("walls", help="walled runs: profile fits with error bars, mu, deviations, slips")
+    s.add_argument("files", nargs="+", metavar="FILE.h5")
+    s.add_argument("--exclude", type=float, default=1.0,
+                   help="fit the bins more than this from each surface (default 1.0)")
+    s.add_argument("--mu-ref", default=None, metavar="VALUE[:ERR]",
+                   help="print each mu's relative deviation from this reference")
+    s.add_argument("--csv", default=None, metavar="FILE", help="append one row per run")
+    s.set_defaults(run=walls.report)
 
     s = sub.add_parser("la-plan", help="la_stability.sh's runs: tag rate dt steps equilibrate")
     s.set_defaults(run=la_stability.plan)
