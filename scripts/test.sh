@@ -97,6 +97,22 @@ short "fig2.sh Table III errors" bash -c '
     env OUT="$d/t3-archive" MERGE=data/fig2-v7d.csv NO_PLOTS=1 bash scripts/fig2.sh > /dev/null
     grep -q "^| < 0.01 | 6 | " "$d/t3-archive/table3.md"
 ' _ "$scripts_dir"
+# A walled channel and a Couette flow, small and short: the walls analysis fits their
+# profiles with the per-bin error bars and prints a finite mu for each.
+short "walls analysis" bash -c '
+    set -e
+    . scripts/pyenv.sh
+    for s in channel couette; do
+        target/release/dpd-par inputs/walls/$s.toml --quiet --set "box.length=[6,6,6]" \
+            --set run.steps=12000 --set run.equilibrate=4000 --output "$1/walls-$s.h5" > /dev/null
+    done
+    analysis walls "$1/walls-channel.h5" "$1/walls-couette.h5" --mu-ref 0.848 \
+        --csv "$1/walls.csv" > "$1/walls.txt"
+    cat "$1/walls.txt"
+    grep -Eq "^  mu = n f / \(2 A\) = -?[0-9]+\.[0-9]+ \+- [0-9]+\.[0-9]+ " "$1/walls.txt"
+    grep -Eq "^  mu = stress / s = -?[0-9]+\.[0-9]+ \+- [0-9]+\.[0-9]+$" "$1/walls.txt"
+    [ "$(wc -l < "$1/walls.csv")" = 3 ]
+' _ "$scripts_dir"
 # MDAnalysis 2.x, the most used Python reader of H5MD, opens the snapshots: every frame's
 # positions and box as h5py reads them. Its venv (target/mda-venv, about a minute to install,
 # reused after) is optional: where pip cannot install it, the check is skipped.
