@@ -9,9 +9,9 @@ scene (/parameters/resolved_toml):
   interior bins, those whose centre lies more than --exclude from each surface. The wall
   shear stress is (wall_drag_lower_x - wall_drag_upper_x) / 2 / (Lx Ly): the fluid drags
   the slower (lower) wall forward and holds the faster one back, so with s > 0 the lower
-  wall's force is positive and the upper one's negative; mu = stress / s. The two walls'
-  drags are not independent (their sum is minus the rate of change of the fluid's momentum,
-  which averages out), so the stress's error is the mean of the two, not their quadrature.
+  wall's force is positive and the upper one's negative; mu = stress / s. The walls' drags
+  are sampled instantaneous forces, whose noise is white (n_eff = samples) and each wall's
+  own, so the stress's error is their errors in quadrature over 2 Lx Ly.
 - channel (a body force f along x, walls at rest): u_x(z) = A z (H - z) + c over the
   interior bins gives mu = n f / (2 A), n the fluid's mean number density; the flow rate per
   unit width Q = sum_b u_b dz over all bins, against the no-slip n f H^3 / (12 mu), gives
@@ -26,9 +26,11 @@ bins (n0 the mean density over the bins), the temperature spread max |T_b / T_me
 and the slips /results/slip_lower, slip_upper.
 
 The fits are weighted least squares with the per-bin standard errors; their errors are
-(X^T W X)^-1, not scaled by chi2/dof, which is printed beside them. The errors treat the
-bins as independent, and a bin's error is a lower bound when the run is short against the
-profile's relaxation time H^2 / (pi^2 nu) (a large chi2/dof says so).
+(X^T W X)^-1, not scaled by chi2/dof, which is printed beside them. They treat the bins as
+independent, which the profile's slow modes are not: over five seeds of the shipped scenes
+run 20000 steps (5000 to settle), the channel's A scattered by about its stated error, but
+the Couette slope by 2 to 3 times its. A bin's error is also a lower bound when the run is
+short against the profile's relaxation time H^2 / (pi^2 nu).
 
 --mu-ref VALUE[:ERR] prints each mu's relative deviation from VALUE; --csv FILE appends one
 row per run (the header first when FILE is new or empty).
@@ -58,6 +60,8 @@ class Unusable(Exception):
 
 def wls(columns, y, err):
     """Weighted least squares y = sum_k p_k columns[k]: (p, covariance, chi2, dof)."""
+    if len(y) <= len(columns):
+        raise Unusable(f"{len(y)} bins with errors to fit {len(columns)} parameters: lower --exclude")
     x = np.column_stack(columns)
     w = 1.0 / err**2
     a = x.T @ (x * w[:, None])
@@ -81,6 +85,12 @@ def parse_ref(text):
     return float(v), float(e) if e else 0.0
 
 
+def args_text(ref):
+    """(value, err) as --mu-ref gave it."""
+    v, e = ref
+    return shortest(v) + (":" + shortest(e) if e else "")
+
+
 def deviation(mu, mu_err, ref):
     """(mu / ref - 1, its error) with the reference's error in quadrature."""
     r, r_err = ref
@@ -93,10 +103,12 @@ def read_run(path):
         sc = r.scene
         walls = sc.get("walls")
         if walls is None:
-            raise Unusable(f"{path}: not a run with [walls]")
+            raise Unusable("not a run with [walls]")
         if "profile/temperature_err" not in r.f:
-            raise Unusable(f"{path}: /profile has no error bars (a run of an older dpd-par)")
+            raise Unusable("/profile has no error bars (a run of an older dpd-par)")
         prof = r.curve("profile")
+        if prof["attrs"]["samples"] < 2:
+            raise Unusable("the profile has fewer than 2 samples (run.equilibrate >= run.steps?)")
         return {
             "scene": sc,
             "walls": walls,
@@ -129,7 +141,7 @@ def couette(d, exclude):
     s_err = math.sqrt(cov[0, 0])
     lo, up = d["results"]["wall_drag_lower_x"], d["results"]["wall_drag_upper_x"]
     stress = (lo.value - up.value) / 2 / (lx * ly)
-    stress_err = (lo.stderr + up.stderr) / 2 / (lx * ly)
+    stress_err = math.hypot(lo.stderr, up.stderr) / 2 / (lx * ly)
     mu, mu_err = ratio_err(stress, stress_err, s, s_err)
     du = d["walls"]["upper_velocity"][0] - d["walls"]["lower_velocity"][0]
     print("  u_x = s z + c over %d bins (|z - wall| > %s): s = %.5f +- %.5f (no-slip 2U/H = %.5f),"
@@ -226,7 +238,7 @@ def analyse(path, exclude, ref):
                 dev, dev_err = deviation(row[key], row[key + "_err"], ref)
                 row[key + "_dev"], row[key + "_dev_err"] = dev, dev_err
                 print("  %-4s against mu_ref = %s: %+.2f +- %.2f %%" % (
-                    name, ":".join(shortest(x) for x in ref), 100 * dev, 100 * dev_err))
+                    name, args_text(ref), 100 * dev, 100 * dev_err))
         if "q_per_mu" in row:
             print("  no-slip Q at mu_ref: %.5f" % (row["q_per_mu"] / ref[0]))
     row.update(structure(d))
@@ -248,7 +260,7 @@ def append_csv(path, rows):
     if not new:
         header, _ = read_csv(path)
         if header != CSV_COLUMNS:
-            raise Unusable(f"{path}: its header is not this analysis' columns")
+            raise Unusable("its header is not this analysis' columns")
     with open(path, "a") as fh:
         if new:
             fh.write(csv_line(CSV_COLUMNS) + "\n")
@@ -259,12 +271,14 @@ def append_csv(path, rows):
 def report(args):
     ref = parse_ref(args.mu_ref)
     rows = []
+    path = None
     try:
         for path in args.files:
             rows.append(analyse(path, args.exclude, ref))
         if args.csv:
+            path = args.csv
             append_csv(args.csv, rows)
     except Unusable as e:
-        print(e, file=sys.stderr)
+        print(f"{path}: {e}", file=sys.stderr)
         return 2
     return 0
