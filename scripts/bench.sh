@@ -2,7 +2,9 @@
 # Benchmark: inputs/bench.toml (fluid 6, 20^3 box, 24,000 particles, dt = 0.01, temperature
 # only) and inputs/bench-la.toml (the same box with the Lowe-Andersen thermostat of fluid 1)
 # on 1 and 2 ranks; prints particle-steps per second, the parallel efficiency, the cost of
-# a Lowe-Andersen step relative to a DPD step, and an md5 of each final state.
+# a Lowe-Andersen step relative to a DPD step, and an md5 of each final state; then
+# inputs/bench-walls.toml (the same fluid between EBC walls) against the periodic box, per
+# fluid particle-step.
 #   scripts/bench.sh            # 2000 steps each
 #   STEPS=500 REPEAT=1 scripts/bench.sh
 # Each case runs REPEAT times (default 3), interleaved; the best run counts, since this
@@ -98,6 +100,26 @@ for scene in bench bench-la; do
 done
 awk -v d="${rate[bench1]}" -v l="${rate[bench-la1]}" -v d2="${rate[bench2]}" -v l2="${rate[bench-la2]}" 'BEGIN {
     printf "Lowe-Andersen step cost / DPD step cost: %.2f on 1 rank, %.2f on 2 ranks\n", d / l, d2 / l2 }'
+# A walled channel against the periodic box, the same fluid and 24,000 fluid particles on 1
+# rank, paired (bench, then bench-walls, REPEAT times): time per fluid particle-step of the
+# loop (the frozen wall particles count as cost, not as particles).
+best_walls=1e30
+best_bulk=1e30
+for k in $(seq 1 "$repeat"); do
+    for scene in bench bench-walls; do
+        target/release/dpd-par "inputs/$scene.toml" --steps "$steps" --output "$tmp/w-$scene.h5" 2>/dev/null > "$tmp/w.out"
+        s="$(grep '^performance:' "$tmp/w.out" | sed -E 's/.* steps in ([0-9.]+) s.*/\1/')"
+        ns="$(awk -v s="$s" -v n="$steps" 'BEGIN { printf "%.2f", 1e9 * s / (n * 24000) }')"
+        echo "$scene, 1 rank, run $k: $ns ns per fluid particle-step ($s s loop)"
+        if [ "$scene" = bench ]; then
+            best_bulk="$(awk -v a="$best_bulk" -v b="$ns" 'BEGIN { print (b < a) ? b : a }')"
+        else
+            best_walls="$(awk -v a="$best_walls" -v b="$ns" 'BEGIN { print (b < a) ? b : a }')"
+        fi
+    done
+done
+awk -v w="$best_walls" -v b="$best_bulk" 'BEGIN {
+    printf "walled channel (EBC) / periodic box, time per fluid particle-step, best of runs: %.2f / %.2f ns = %.3f (goal <= 1.15)\n", w, b, w / b }'
 # Every bit: 17 significant digits (h5dump's default of 6 would hide a last-bit change).
 state() {
     for d in position velocity; do

@@ -32,7 +32,7 @@
 //! 6. **Lowe-Andersen** (only when it is the thermostat), on the pairs of step 4: forward v
 //!    to the ghosts, the exchanges of the four colours with even x-corner, **reverse**
 //!    changed ghost velocities to their owners, forward v again, the four odd colours,
-//!    reverse again;
+//!    reverse again; the exchanges with wall particles add to the walls' drag;
 //! 7. **controllers** (FBC's density correction, EBC's shear force): each step adds this
 //!    rank's particles to integer sums; every `walls.update_every` steps the sums are
 //!    reduced over all ranks ([`Transport::sum_i64`]) and the controllers updated from

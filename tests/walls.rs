@@ -295,6 +295,7 @@ fn wall_corrections_refuse_the_wrong_scene() {
     let root = env!("CARGO_MANIFEST_DIR");
     let uniform = format!("{root}/inputs/walls/table4-uniform.toml");
     let poiseuille = format!("{root}/inputs/walls/table4-poiseuille.toml");
+    let periodic = format!("{root}/inputs/single-particle.toml");
     for (scene, set, must) in [
         (
             &uniform,
@@ -320,6 +321,16 @@ fn wall_corrections_refuse_the_wrong_scene() {
             &poiseuille,
             "particles[0].position=[7.5, 3.0, 3.0]",
             vec!["'reference.height'", "H/4"],
+        ),
+        (
+            &poiseuille,
+            "reference.velocity_err=0.01",
+            vec!["'reference.velocity_err'", "needs reference.velocity"],
+        ),
+        (
+            &periodic,
+            "reference.velocity=0.1",
+            vec!["'reference.velocity'", "needs [walls]"],
         ),
     ] {
         expect_input_error(1, &[scene, "--check", "--set", set], &must);

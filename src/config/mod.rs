@@ -218,6 +218,10 @@ pub struct FluidReference {
     pub correction: Option<Correction>,
     /// With walls: the body's distance h from the nearer surface.
     pub height: Option<f64>,
+    /// With walls: the undisturbed velocity at the body (U of Eq. 14, u(h) of Eq. 15) and
+    /// its error, when it is measured rather than the walls' U or the analytic parabola.
+    pub velocity: Option<f64>,
+    pub velocity_err: Option<f64>,
 }
 
 /// `reference.correction`: the undisturbed velocity U_inf a fixed body's drag is set against.

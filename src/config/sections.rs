@@ -343,6 +343,16 @@ pub fn reference(r: &mut Reader) -> Result<Option<FluidReference>, InputError> {
         } else {
             None
         },
+        velocity: if r.has("reference.velocity") {
+            Some(r.f64("reference.velocity", None)?)
+        } else {
+            None
+        },
+        velocity_err: if r.has("reference.velocity_err") {
+            Some(r.non_negative("reference.velocity_err", None)?)
+        } else {
+            None
+        },
     }))
 }
 

@@ -135,8 +135,18 @@ fn periodic_reference(r: &Reader, f: FluidReference) -> Result<FluidReference, I
             "the wall corrections (Eqs. 14, 15) need [walls]; a periodic box takes \"hasimoto\"",
         )),
     }
-    if f.height.is_some() {
-        return Err(r.err("reference.height", "", "needs [walls]"));
+    for (key, given) in [
+        ("reference.height", f.height.is_some()),
+        ("reference.velocity", f.velocity.is_some()),
+        ("reference.velocity_err", f.velocity_err.is_some()),
+    ] {
+        if given {
+            return Err(r.err(
+                key,
+                "",
+                "needs [walls] (in a periodic box U is the measured streaming velocity)",
+            ));
+        }
     }
     Ok(FluidReference {
         correction: Some(Correction::Hasimoto),
@@ -206,6 +216,9 @@ fn wall_reference(
                 ));
             }
         }
+    }
+    if f.velocity_err.is_some() && f.velocity.is_none() {
+        return Err(r.err("reference.velocity_err", "", "needs reference.velocity"));
     }
     if !(height > 0.0 && height <= l[2] / 2.0) {
         return Err(r.err(

@@ -35,6 +35,9 @@ pub struct StokesReference {
     pub rho: f64,
     /// How U_inf follows from F.
     pub correction: Correction,
+    /// The undisturbed velocity (value, error) when it is given, not measured: the walls'
+    /// U, or a measured u(h) for Eq. 15.
+    pub velocity: Option<(f64, f64)>,
     /// F from the momentum balance (total body force), instead of the measured drag.
     pub force: Option<f64>,
 }
@@ -44,11 +47,18 @@ pub struct StokesReference {
 pub enum Correction {
     /// Periodic array of spacing `length` along the flow (Eq. 10), U the streaming velocity.
     Hasimoto { length: f64 },
-    /// Both walls moving at `u`, the body at distance `h` from the nearer one (Eq. 14).
-    WallUniform { h: f64, u: f64 },
+    /// Both walls moving at U (the reference velocity), the body at distance `h` from the
+    /// nearer one (Eq. 14).
+    WallUniform { h: f64 },
     /// Resting walls a gap `gap` apart, body force per unit volume `nf`, the body at `h`
-    /// (Eq. 15).
-    WallPoiseuille { h: f64, gap: f64, nf: f64 },
+    /// (Eq. 15); u(h) the analytic parabola with the reference mu, or the reference velocity
+    /// when `analytic` is false.
+    WallPoiseuille {
+        h: f64,
+        gap: f64,
+        nf: f64,
+        analytic: bool,
+    },
 }
 
 /// How the free particles' mean velocity U relaxes when fixed bodies are its only momentum
@@ -114,20 +124,31 @@ impl MomentumRelaxation {
 }
 
 /// (u_inf, R_S, Cs, Re) from the inputs (F, U, mu, R_SE); U is the measured streaming
-/// velocity for Hasimoto's correction and unused for the walls'.
+/// velocity for Hasimoto's correction, the reference velocity for the walls' (unused with
+/// the analytic parabola).
 fn derived(x: [f64; 4], rho: f64, c: Correction) -> [f64; 4] {
     let [f, u, mu, r_se] = x;
     let u_inf = match c {
         Correction::Hasimoto { length } => u + HASIMOTO * f / (6.0 * PI * mu * length),
-        Correction::WallUniform { h, u } => {
+        Correction::WallUniform { h } => {
             let s = r_se / h;
             let series = 1.0 - 2.0 / 9.0 * s * s + 5.0 / 16.0 * s.powi(3) + s.powi(4) / 9.0;
             u + 3.0 * f / (32.0 * PI * mu * h) * series
         }
-        Correction::WallPoiseuille { h, gap, nf } => {
+        Correction::WallPoiseuille {
+            h,
+            gap,
+            nf,
+            analytic,
+        } => {
             let s = r_se / h;
             let series = 1.0 - 0.1703 * s - 0.3731 * s * s + 0.3708 * s.powi(3);
-            nf * h * (gap - h) / (2.0 * mu) + 0.6526 * f / (6.0 * PI * mu * h) * series
+            let u_h = if analytic {
+                nf * h * (gap - h) / (2.0 * mu)
+            } else {
+                u
+            };
+            u_h + 0.6526 * f / (6.0 * PI * mu * h) * series
         }
     };
     [
@@ -151,6 +172,14 @@ pub fn single_particle(
             n_eff: u.n_eff,
         },
         None => *measured,
+    };
+    let u = match r.velocity {
+        Some((mean, stderr)) => Estimate {
+            mean,
+            stderr,
+            n_eff: f.n_eff,
+        },
+        None => *u,
     };
     let x = [f.mean, u.mean, r.mu.0, r.r_se.0];
     let sig = [f.stderr, u.stderr, r.mu.1, r.r_se.1];
@@ -239,6 +268,7 @@ mod tests {
             r_se: (r_se, 0.0),
             rho: 3.0,
             correction: Correction::Hasimoto { length: l },
+            velocity: None,
             force: None,
         };
         let out = single_particle(&est(f, 0.01 * f), &est(u, 0.0), &r);
@@ -273,7 +303,8 @@ mod tests {
             mu: (mu, 0.0),
             r_se: (r_se, 0.0),
             rho: 3.0,
-            correction: Correction::WallUniform { h, u },
+            correction: Correction::WallUniform { h },
+            velocity: Some((u, 0.0)),
             force: None,
         };
         let out = single_particle(&est(f), &est(123.0), &r);
@@ -293,10 +324,30 @@ mod tests {
             0.6526 / (6.0 * PI * mu * h) * (1.0 - 0.1703 * s - 0.3731 * s * s + 0.3708 * s.powi(3));
         let f = k * u_h / (1.0 - k * c);
         let r = StokesReference {
-            correction: Correction::WallPoiseuille { h, gap, nf },
+            correction: Correction::WallPoiseuille {
+                h,
+                gap,
+                nf,
+                analytic: true,
+            },
+            velocity: None,
             ..r
         };
         let out = single_particle(&est(f), &est(123.0), &r);
         assert!((out[2].1.mean - 6.0).abs() < 1e-10, "{:?}", out[2]);
+        // A measured u(h) in place of the parabola: the same Cs when it is the parabola's.
+        let r = StokesReference {
+            correction: Correction::WallPoiseuille {
+                h,
+                gap,
+                nf,
+                analytic: false,
+            },
+            velocity: Some((u_h, 0.001)),
+            ..r
+        };
+        let out = single_particle(&est(f), &est(123.0), &r);
+        assert!((out[2].1.mean - 6.0).abs() < 1e-10, "{:?}", out[2]);
+        assert!(out[2].1.stderr > 0.0);
     }
 }

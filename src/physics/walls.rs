@@ -9,7 +9,8 @@
 //! v -> 2 U_w - v (and v~ likewise), specular reverses the normal component only. The
 //! momentum it loses is given to the wall and counts as the wall's drag. Each particle is
 //! reflected on the rank that owns it from its own state alone, so the bits do not depend
-//! on the rank count.
+//! on the rank count. The walls' momentum also takes the reaction of FBC's and EBC's
+//! boundary force (`wall_force.rs`) and Lowe-Andersen's exchanges with wall particles.
 
 use super::wall_force::BoundaryForce;
 use crate::particles::Particles;

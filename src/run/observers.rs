@@ -70,7 +70,8 @@ pub fn spec(scene: &Scene, n_free: usize) -> ObserveSpec {
             mu: (r.viscosity, r.viscosity_err),
             r_se: (r.stokes_einstein_radius, r.stokes_einstein_radius_err),
             rho: scene.density * scene.species[0].mass,
-            correction: correction(scene, r.correction, r.height),
+            correction: correction(scene, r.correction, r.height, r.velocity.is_none()),
+            velocity: reference_velocity(scene, r),
             force: r.balance.then(|| total_body_force_x(scene)),
         }),
         relaxation: relaxation(scene),
@@ -82,20 +83,34 @@ pub fn spec(scene: &Scene, n_free: usize) -> ObserveSpec {
 }
 
 /// The observer's form of the resolved `reference.correction`.
-fn correction(scene: &Scene, c: Option<Correction>, h: Option<f64>) -> stokes::Correction {
+fn correction(
+    scene: &Scene,
+    c: Option<Correction>,
+    h: Option<f64>,
+    analytic: bool,
+) -> stokes::Correction {
     let l = scene.box_length;
     let h = h.unwrap_or(l[2] / 4.0);
     match (c, &scene.walls) {
-        (Some(Correction::WallUniform), Some(w)) => stokes::Correction::WallUniform {
-            h,
-            u: w.lower_velocity[0],
-        },
+        (Some(Correction::WallUniform), Some(_)) => stokes::Correction::WallUniform { h },
         (Some(Correction::WallPoiseuille), Some(_)) => stokes::Correction::WallPoiseuille {
             h,
             gap: l[2],
             nf: scene.density * scene.species[0].body_force[0],
+            analytic,
         },
         _ => stokes::Correction::Hasimoto { length: l[0] },
+    }
+}
+
+/// The undisturbed velocity the wall corrections start from, when it is not measured in the
+/// run: `reference.velocity`, or the walls' U for uniform flow.
+fn reference_velocity(scene: &Scene, r: &config::FluidReference) -> Option<(f64, f64)> {
+    let err = r.velocity_err.unwrap_or(0.0);
+    match (r.velocity, r.correction, &scene.walls) {
+        (Some(u), _, _) => Some((u, err)),
+        (None, Some(Correction::WallUniform), Some(w)) => Some((w.lower_velocity[0], 0.0)),
+        _ => None,
     }
 }
 
