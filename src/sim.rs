@@ -556,6 +556,7 @@ impl Engine {
             &self.p,
             &mut self.pair_scratch,
         );
+        self.nlist.drop_skipped(&self.p.species, &self.tables);
     }
 
     fn sort_owned(&mut self) {

@@ -412,6 +412,30 @@ impl NeighborList {
         self.i.extend([0; SLACK]);
         self.j.extend([0; SLACK]);
     }
+
+    /// Drops the pairs `tables` skips (frozen with frozen), which add nothing: walls' frozen
+    /// layers hold many. The rest keep their order, so every row stays contiguous.
+    pub fn drop_skipped(&mut self, species: &[u16], tables: &PairTables) {
+        if !tables.skip.iter().any(|&s| s) {
+            return;
+        }
+        let n = self.entries();
+        let ns = tables.n_species;
+        let mut kept = 0;
+        for k in 0..n {
+            let (i, j) = (self.i[k], self.j[k]);
+            let t = species[i as usize] as usize * ns + species[j as usize] as usize;
+            if !tables.skip[t] {
+                self.i[kept] = i;
+                self.j[kept] = j;
+                kept += 1;
+            }
+        }
+        self.i.truncate(kept);
+        self.j.truncate(kept);
+        self.i.extend([0; SLACK]);
+        self.j.extend([0; SLACK]);
+    }
 }
 
 /// Adds every pair force within `rc` on owned particles into `acc` (fixed point, length
