@@ -97,6 +97,13 @@ short "fig2.sh Table III errors" bash -c '
     env OUT="$d/t3-archive" MERGE=data/fig2-v7d.csv NO_PLOTS=1 bash scripts/fig2.sh > /dev/null
     grep -q "^| < 0.01 | 6 | " "$d/t3-archive/table3.md"
 ' _ "$scripts_dir"
+# Table IV's pipeline: four 2000-step runs and the table.
+short "table4.sh --quick" bash -c '
+    set -e
+    env OUT="$1/table4" bash scripts/table4.sh --quick > "$1/table4.txt"
+    [ "$(grep -c "^| [EF]BC |" "$1/table4.txt")" = 4 ]
+    [ "$(wc -l < "$1/table4/table4.csv")" = 5 ]
+' _ "$scripts_dir"
 # A walled channel and a Couette flow, small and short: the walls analysis fits their
 # profiles with the per-bin error bars and prints a finite mu for each.
 short "walls analysis" bash -c '

@@ -2,7 +2,7 @@
 import argparse
 import sys
 
-from . import fig2, h5run, la_stability, table2, validate, walls
+from . import fig2, h5run, la_stability, table2, table4, validate, walls
 
 
 def fluid_list(text):
@@ -72,6 +72,11 @@ def main(argv=None):
                    help="print each mu's relative deviation from this reference")
     s.add_argument("--csv", default=None, metavar="FILE", help="append one row per run")
     s.set_defaults(run=walls.report)
+
+    s = sub.add_parser("table4", help="Table IV from runs of the table4 scenes, combined per row")
+    s.add_argument("files", nargs="+", metavar="FILE.h5")
+    s.add_argument("--csv", default=None, metavar="FILE", help="append one row per run")
+    s.set_defaults(run=table4.report)
 
     s = sub.add_parser("la-plan", help="la_stability.sh's runs: tag rate dt steps equilibrate")
     s.set_defaults(run=la_stability.plan)

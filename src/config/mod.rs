@@ -132,8 +132,8 @@ pub struct Walls {
     pub thickness: f64,
     /// Steps of the bulk run whose particles become the frozen layers.
     pub equilibrate: u64,
-    /// Density controller (FBC's by default): bins over 0 <= h < rc, and the correction
-    /// added per update per unit relative density deviation (0: off).
+    /// Density controller (FBC's and EBC's by default): bins over 0 <= h < rc, and the gain
+    /// K of its update, force per unit of (n_k - n_{k+1}) / n_interior (0: off).
     pub density_bins: u64,
     pub density_gain: f64,
     /// Shear controller (EBC's by default): range r_s, weight exponent p, and the gain K

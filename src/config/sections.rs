@@ -403,7 +403,7 @@ pub fn walls(r: &mut Reader) -> Result<Option<Walls>, InputError> {
             ));
         }
     }
-    let (fbc, ebc) = (boundary == WallBoundary::Fbc, boundary == WallBoundary::Ebc);
+    let ebc = boundary == WallBoundary::Ebc;
     let density_bins = r.u64("walls.density_bins", Some(10))?;
     if !(1..=1000).contains(&density_bins) {
         return Err(r.err(
@@ -432,7 +432,14 @@ pub fn walls(r: &mut Reader) -> Result<Option<Walls>, InputError> {
         thickness: r.positive("walls.thickness", Some(1.2))?,
         equilibrate: r.u64("walls.equilibrate", Some(1000))?,
         density_bins,
-        density_gain: r.non_negative("walls.density_gain", Some(if fbc { 2.0 } else { 0.0 }))?,
+        density_gain: r.non_negative(
+            "walls.density_gain",
+            Some(match boundary {
+                WallBoundary::Fbc => 4.0,
+                WallBoundary::Ebc => 1.0,
+                WallBoundary::Particles => 0.0,
+            }),
+        )?,
         shear_range: r.positive("walls.shear_range", Some(1.0))?,
         shear_power,
         shear_gain: r.non_negative("walls.shear_gain", Some(if ebc { 1.0 } else { 0.0 }))?,

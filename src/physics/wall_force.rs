@@ -5,8 +5,9 @@
 //! - **FBC** (Pivkin and Karniadakis, J. Comput. Phys. 207, 114 (2005); adaptive: PRL 96,
 //!   206001 (2006)): the normal force of a uniform half-space of number density n beyond
 //!   the surface, F(h) = pi n a (rc - h)^3 (rc + 3 h) / (12 rc) at distance h, plus a
-//!   correction per bin of h, raised where the fluid crowds and lowered where it thins,
-//!   until the density next to the wall is that of the interior.
+//!   correction per bin k of h, which moves particles from bin k to bin k + 1: each update
+//!   adds K (n_k - n_{k+1}) / n_interior (the last bin against the interior), until the
+//!   density next to the wall is that of the interior.
 //! - **EBC** (Fedosov, Pivkin and Karniadakis, J. Comput. Phys. 227, 2540 (2008)): the
 //!   normal force of a half-space with the fluid's own structure,
 //!   F(h) = n \int_{r > h} g(r) a (1 - r/rc) cos(theta) dV = pi n \int_h^rc g(r) a (1 - r/rc)
@@ -266,10 +267,16 @@ impl BoundaryForce {
             // The interior's density: what the bins within rc of a wall do not hold.
             let interior = (s.n_free - near as f64 / samples) / (s.area * (s.gap - 2.0 * s.rc));
             if interior > 0.0 {
+                let n = |w: usize, b: usize| match b < nd {
+                    true => self.sums[w * nd + b] as f64 / samples / vol,
+                    false => interior,
+                };
                 for w in 0..2 {
                     for b in 0..nd {
-                        let n = self.sums[w * nd + b] as f64 / samples / vol;
-                        d.correction[w][b] += d.gain * (n / interior - 1.0);
+                        // The force in bin b moves particles from b to b + 1: it grows while
+                        // b is denser than b + 1 (a discrete diffusion of the deviation, so
+                        // neighbouring bins do not fight), the last bin against the interior.
+                        d.correction[w][b] += d.gain * (n(w, b) - n(w, b + 1)) / interior;
                     }
                 }
             }
@@ -458,8 +465,8 @@ mod tests {
         assert!((f[0][0] + 0.7 * 0.75f64.powi(2)).abs() < 1e-9, "{:?}", f[0]);
     }
 
-    /// The density controller raises the correction in a crowded bin and lowers it in an
-    /// empty one; the state survives a restore.
+    /// The density controller pushes out of a bin denser than the next one and pulls into
+    /// one thinner than the interior; the state survives a restore.
     #[test]
     fn the_density_controller_flattens_and_restores() {
         let d = DensityControl {
@@ -478,9 +485,11 @@ mod tests {
         ]);
         b.sample(&p);
         b.update();
+        // Lower wall: bin 0 holds 4 per unit volume against 0 in bin 1 (correction 6), bin 1
+        // 0 against the interior (-1); the upper wall's bins are empty (0, then -1).
         let c = b.spec.density.as_ref().unwrap().correction.clone();
-        assert!((c[0][0] - (4.0 / (2.0 / 3.0) - 1.0)).abs() < 1e-12, "{c:?}");
-        assert_eq!([c[0][1], c[1][0], c[1][1]], [-1.0; 3]);
+        assert!((c[0][0] - 4.0 / (2.0 / 3.0)).abs() < 1e-12, "{c:?}");
+        assert_eq!([c[0][1], c[1][0], c[1][1]], [-1.0, 0.0, -1.0]);
         let mut again = BoundaryForce::new(spec(
             Some(DensityControl {
                 bins: 2,
