@@ -811,6 +811,61 @@ mod tests {
         }
     }
 
+    /// With frozen particles (a wall's layer, say), the list holds no frozen-frozen pair and
+    /// the forces are those of all pairs but those, bit for bit.
+    #[test]
+    fn frozen_pairs_leave_the_list_not_the_forces() {
+        let l = [6.0, 6.0, 7.0];
+        let mut e = engine(l, 756, 1.0);
+        for i in 0..e.p.n_local {
+            if e.p.x[i][2] > 5.0 {
+                e.p.species[i] = 1;
+                e.p.vt[i] = [0.0; 3];
+            }
+        }
+        e.species = SpeciesTable {
+            mass: vec![1.0; 2],
+            inv_mass: vec![1.0; 2],
+            frozen: vec![false, true],
+        };
+        e.tables = PairTables::new(&[25.0, 25.0], &e.species.frozen);
+        let t = LocalTransport;
+        e.refresh_forces(&t);
+        let p = &e.p;
+        let (mut brute, mut frozen_pairs) = (vec![[0i64; 3]; p.n_local], 0);
+        for i in 0..p.n_local {
+            for j in i + 1..p.n_local {
+                let d = e.bx.min_image(&p.x[i], &p.x[j]);
+                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                if r2 >= 1.0 {
+                    continue;
+                }
+                if p.species[i] == 1 && p.species[j] == 1 {
+                    frozen_pairs += 1;
+                    continue;
+                }
+                let dv = [0, 1, 2].map(|c| p.vt[i][c] - p.vt[j][c]);
+                let dd = d[0] * dv[0] + d[1] * dv[1] + d[2] * dv[2];
+                let (lo, hi) = (p.id[i].min(p.id[j]), p.id[i].max(p.id[j]));
+                let PairKind::DpdLinear(f) = &e.pair else {
+                    unreachable!()
+                };
+                let s = f.f_over_r(r2, dd, 25.0, lo, hi);
+                for c in 0..3 {
+                    let q = (s * d[c] * FORCE_SCALE).round_ties_even() as i64;
+                    brute[i][c] += q;
+                    brute[j][c] -= q;
+                }
+            }
+        }
+        assert!(frozen_pairs > 500, "{frozen_pairs}");
+        assert_eq!(e.acc, brute);
+        assert!(e
+            .nlist
+            .pairs()
+            .all(|(i, j)| p.species[i] == 0 || p.species[j] == 0));
+    }
+
     #[test]
     fn momentum_is_conserved_to_round_off() {
         let mut e = engine([6.0, 6.0, 6.0], 648, 1.0);

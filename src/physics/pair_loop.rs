@@ -413,6 +413,15 @@ impl NeighborList {
         self.j.extend([0; SLACK]);
     }
 
+    /// The listed pairs (i, j) as particle indices.
+    pub fn pairs(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
+        let n = self.entries();
+        self.i[..n]
+            .iter()
+            .zip(&self.j[..n])
+            .map(|(&i, &j)| (i as usize, j as usize))
+    }
+
     /// Drops the pairs `tables` skips (frozen with frozen), which add nothing: walls' frozen
     /// layers hold many. The rest keep their order, so every row stays contiguous.
     pub fn drop_skipped(&mut self, species: &[u16], tables: &PairTables) {
