@@ -659,9 +659,7 @@ impl Engine {
         let Some(b) = self.walls.as_mut().and_then(|w| w.boundary.as_mut()) else {
             return;
         };
-        if !b.has_controllers() {
-            return;
-        }
+        // Both are no-ops without controllers.
         b.sample(&self.p);
         if b.due(self.step) {
             t.sum_i64(b.sums_mut());
@@ -761,6 +759,41 @@ mod tests {
         )
     }
 
+    /// The fixed-point pair forces of every pair within rc (a = 25) by brute force, leaving
+    /// out the pairs `skip` names; also how many it left out.
+    fn all_pairs(e: &Engine, skip: impl Fn(usize, usize) -> bool) -> (Vec<[i64; 3]>, usize) {
+        let p = &e.p;
+        let (mut brute, mut skipped) = (vec![[0i64; 3]; p.n_local], 0);
+        for i in 0..p.n_local {
+            for j in i + 1..p.n_local {
+                let d = e.bx.min_image(&p.x[i], &p.x[j]);
+                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                if r2 >= 1.0 {
+                    continue;
+                }
+                if skip(i, j) {
+                    skipped += 1;
+                    continue;
+                }
+                let dv = [0, 1, 2].map(|c| p.vt[i][c] - p.vt[j][c]);
+                let dd = d[0] * dv[0] + d[1] * dv[1] + d[2] * dv[2];
+                let (lo, hi) = (p.id[i].min(p.id[j]), p.id[i].max(p.id[j]));
+                let s = match &e.pair {
+                    PairKind::DpdLinear(f) => f.f_over_r(r2, dd, 25.0, lo, hi),
+                    PairKind::DpdQuarter(f) => f.f_over_r(r2, dd, 25.0, lo, hi),
+                    PairKind::DpdPower(f) => f.f_over_r(r2, dd, 25.0, lo, hi),
+                    PairKind::Conservative(f) => f.f_over_r(r2, dd, 25.0, lo, hi),
+                };
+                for c in 0..3 {
+                    let q = (s * d[c] * FORCE_SCALE).round_ties_even() as i64;
+                    brute[i][c] += q;
+                    brute[j][c] -= q;
+                }
+            }
+        }
+        (brute, skipped)
+    }
+
     /// The cell/ghost pair loop gives exactly the fixed-point forces of an all-pairs loop.
     #[test]
     fn pair_loop_matches_all_pairs_bit_for_bit() {
@@ -776,35 +809,7 @@ mod tests {
             let t = LocalTransport;
             e.refresh_forces(&t);
             assert!(e.fault.is_none());
-            let p = &e.p;
-            let mut brute = vec![[0i64; 3]; p.n_local];
-            for i in 0..p.n_local {
-                for j in i + 1..p.n_local {
-                    let d = e.bx.min_image(&p.x[i], &p.x[j]);
-                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                    if r2 >= 1.0 {
-                        continue;
-                    }
-                    let dv = [
-                        p.vt[i][0] - p.vt[j][0],
-                        p.vt[i][1] - p.vt[j][1],
-                        p.vt[i][2] - p.vt[j][2],
-                    ];
-                    let dd = d[0] * dv[0] + d[1] * dv[1] + d[2] * dv[2];
-                    let (lo, hi) = (p.id[i].min(p.id[j]), p.id[i].max(p.id[j]));
-                    let s = match &e.pair {
-                        PairKind::DpdLinear(f) => f.f_over_r(r2, dd, 25.0, lo, hi),
-                        PairKind::DpdQuarter(f) => f.f_over_r(r2, dd, 25.0, lo, hi),
-                        PairKind::DpdPower(f) => f.f_over_r(r2, dd, 25.0, lo, hi),
-                        PairKind::Conservative(f) => f.f_over_r(r2, dd, 25.0, lo, hi),
-                    };
-                    for c in 0..3 {
-                        let q = (s * d[c] * FORCE_SCALE).round_ties_even() as i64;
-                        brute[i][c] += q;
-                        brute[j][c] -= q;
-                    }
-                }
-            }
+            let (brute, _) = all_pairs(&e, |_, _| false);
             assert_eq!(e.acc, brute, "box {l:?}");
             // Newton's third law holds exactly in fixed point: momentum is conserved.
             assert_eq!(e.fixed_point_force_sum(), [0, 0, 0]);
@@ -832,32 +837,7 @@ mod tests {
         let t = LocalTransport;
         e.refresh_forces(&t);
         let p = &e.p;
-        let (mut brute, mut frozen_pairs) = (vec![[0i64; 3]; p.n_local], 0);
-        for i in 0..p.n_local {
-            for j in i + 1..p.n_local {
-                let d = e.bx.min_image(&p.x[i], &p.x[j]);
-                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                if r2 >= 1.0 {
-                    continue;
-                }
-                if p.species[i] == 1 && p.species[j] == 1 {
-                    frozen_pairs += 1;
-                    continue;
-                }
-                let dv = [0, 1, 2].map(|c| p.vt[i][c] - p.vt[j][c]);
-                let dd = d[0] * dv[0] + d[1] * dv[1] + d[2] * dv[2];
-                let (lo, hi) = (p.id[i].min(p.id[j]), p.id[i].max(p.id[j]));
-                let PairKind::DpdLinear(f) = &e.pair else {
-                    unreachable!()
-                };
-                let s = f.f_over_r(r2, dd, 25.0, lo, hi);
-                for c in 0..3 {
-                    let q = (s * d[c] * FORCE_SCALE).round_ties_even() as i64;
-                    brute[i][c] += q;
-                    brute[j][c] -= q;
-                }
-            }
-        }
+        let (brute, frozen_pairs) = all_pairs(&e, |i, j| p.species[i] == 1 && p.species[j] == 1);
         assert!(frozen_pairs > 500, "{frozen_pairs}");
         assert_eq!(e.acc, brute);
         assert!(e

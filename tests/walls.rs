@@ -48,6 +48,28 @@ fn walled(boundary: &str) -> String {
     )
 }
 
+/// Runs `scene` on each rank count of `ranks`: no particle beyond a wall, and the same final
+/// state on all, which it returns.
+fn same_on_ranks(
+    dir: &std::path::Path,
+    scene: &str,
+    ranks: &[usize],
+    what: &str,
+) -> (Vec<u64>, Vec<u64>, Vec<i64>) {
+    let mut reference = None;
+    for &n in ranks {
+        let out = dir.join(format!("r{n}.h5"));
+        run_quiet(n, scene, &out);
+        assert_eq!(result(&out, "wall_escapes").0, 0.0, "{what}, {n} ranks");
+        let state = final_state_bits(&out);
+        match &reference {
+            None => reference = Some(state),
+            Some(r) => assert!(*r == state, "{what}: final state differs on {n} ranks"),
+        }
+    }
+    reference.unwrap()
+}
+
 /// Each boundary kind: the same final state on 1-4 ranks, and a restart on 3 ranks from a
 /// checkpoint written on 2, between two controller updates (step 325), continues bit for
 /// bit with the controllers' state and sums from the checkpoint.
@@ -57,19 +79,7 @@ fn walls_are_byte_identical_on_1_2_3_4_ranks_and_across_a_restart() {
         let dir = scratch(&format!("walls-ranks-{boundary}"));
         let scene = write(&dir, "scene.toml", &walled(boundary));
         let scene = scene.to_str().unwrap();
-        let mut reference = None;
-        for n in [1, 2, 3, 4] {
-            let out = dir.join(format!("r{n}.h5"));
-            run_quiet(n, scene, &out);
-            let state = final_state_bits(&out);
-            let (escapes, _) = result(&out, "wall_escapes");
-            assert_eq!(escapes, 0.0, "{boundary}, {n} ranks");
-            match &reference {
-                None => reference = Some(state),
-                Some(r) => assert!(*r == state, "{boundary}: final state differs on {n} ranks"),
-            }
-        }
-        let reference = reference.unwrap();
+        let reference = same_on_ranks(&dir, scene, &[1, 2, 3, 4], boundary);
         let second = run_split(&dir, scene, 325, 2, 3);
         assert!(
             final_state_bits(&second) == reference,
@@ -105,19 +115,9 @@ fn lowe_andersen_walls_are_byte_identical_on_1_2_3_ranks_and_across_a_restart() 
     assert!(text.contains("lowe-andersen"));
     let scene = write(&dir, "scene.toml", &text);
     let scene = scene.to_str().unwrap();
-    let mut reference = None;
-    for n in [1, 2, 3] {
-        let out = dir.join(format!("r{n}.h5"));
-        run_quiet(n, scene, &out);
-        assert_eq!(result(&out, "wall_escapes").0, 0.0, "{n} ranks");
-        let state = final_state_bits(&out);
-        match &reference {
-            None => reference = Some(state),
-            Some(r) => assert!(*r == state, "Lowe-Andersen walls differ on {n} ranks"),
-        }
-    }
+    let reference = same_on_ranks(&dir, scene, &[1, 2, 3], "Lowe-Andersen walls");
     let second = run_split(&dir, scene, 325, 2, 3);
-    assert!(final_state_bits(&second) == reference.unwrap());
+    assert!(final_state_bits(&second) == reference);
 }
 
 /// Couette flow between walls at -U and +U: the profile is linear with slope 2U/H, the
