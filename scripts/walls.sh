@@ -8,7 +8,8 @@
 # Environment: OUT (results/walls), BOUNDARIES ("particles fbc ebc"), SCENES
 # ("couette channel"), BINS (profile bins over H, default 80: 8 within rc of each wall),
 # STEPS and EQUILIBRATE (override the scenes'), JOBS (runs at once, 2), MU_REF (the
-# reverse-Poiseuille mu at dt = 0.01, docs/results/table2.md: 0.8569:0.0087).
+# reverse-Poiseuille mu at dt = 0.01, docs/results/table2.md: 0.8569:0.0087), SLIP_LENGTH
+# (walls.slip_length of the EBC runs, 0.08: fluid 6's near-wall layer; 0 is the paper's).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bash scripts/setup.sh
@@ -32,10 +33,12 @@ for s in ${SCENES:-couette channel}; do
     for b in ${BOUNDARIES:-particles fbc ebc}; do
         tag="$s-$b"
         files+=("$out/$tag.h5")
+        slip=()
+        [ "$b" = ebc ] && slip=(--set "walls.slip_length=${SLIP_LENGTH:-0.08}")
         while [ "$(jobs -rp | wc -l)" -ge "$jobs" ]; do wait -n; done
         target/release/dpd-par "inputs/walls/$s.toml" --output "$out/$tag.h5" \
             --set "walls.boundary=\"$b\"" --set "observe.profile.bins=$bins" \
-            --set "output.checkpoint=\"$out/$tag.checkpoint.h5\"" \
+            --set "output.checkpoint=\"$out/$tag.checkpoint.h5\"" "${slip[@]}" \
             "${quick[@]}" "${extra[@]}" < /dev/null > "$out/$tag.log" 2>&1 &
     done
 done

@@ -36,7 +36,8 @@
 //! 7. **controllers** (FBC's density correction, EBC's shear force): each step adds this
 //!    rank's particles to integer sums; every `walls.update_every` steps the sums are
 //!    reduced over all ranks ([`Transport::sum_i64`]) and the controllers updated from
-//!    them, so their state is the same bits on any rank count.
+//!    them, so their state is the same bits on any rank count (a correction beyond its
+//!    bound is a fault, the same on every rank).
 //!
 //! Then the driver (`run/`), outside the engine: the **status** max-reduction (fault, signal,
 //! output error, target error, the same verdict on every rank), then the **schedule**:
@@ -57,6 +58,7 @@ use crate::physics::pair::{Conservative, Dpd, Linear, PairForce, Power, QuarterP
 use crate::physics::pair_loop::{
     accumulate, CellList, NeighborList, Overflow, PairScratch, PairTables, FORCE_SCALE,
 };
+use crate::physics::wall_force::Runaway;
 use crate::physics::walls::Walls;
 use crate::rng::PairRng;
 use crate::timing::{Section, Timers};
@@ -113,6 +115,8 @@ pub enum Fault {
         what: &'static str,
         value: f64,
     },
+    /// A wall controller's correction left its bound (the same on every rank).
+    Controller(Runaway),
 }
 
 pub struct Engine {
@@ -554,9 +558,9 @@ impl Engine {
             self.rc,
             self.skin,
             &self.p,
+            &self.tables,
             &mut self.pair_scratch,
         );
-        self.nlist.drop_skipped(&self.p.species, &self.tables);
     }
 
     fn sort_owned(&mut self) {
@@ -663,7 +667,9 @@ impl Engine {
         b.sample(&self.p);
         if b.due(self.step) {
             t.sum_i64(b.sums_mut());
-            b.update();
+            if let Err(r) = b.update() {
+                self.fault.get_or_insert(Fault::Controller(r));
+            }
         }
     }
 

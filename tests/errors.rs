@@ -157,27 +157,19 @@ fn instability_stops_with_step_particle_hint_and_a_readable_file() {
     for ranks in [1, 2] {
         let out = dir.join(format!("u{ranks}.h5"));
         // A huge time step with a stiff repulsion blows up within a few steps.
-        let o = run(
-            ranks,
-            &[
-                scene.to_str().unwrap(),
-                "--set",
-                "run.dt=0.5",
-                "--set",
-                "fluid.a=5000",
-                "--output",
-                out.to_str().unwrap(),
-            ],
-        );
-        assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
-        let lines = error_lines(&o);
-        assert_eq!(lines.len(), 1, "{}", stderr(&o));
-        let l = &lines[0];
-        assert!(l.starts_with("unstable: step "), "{l}");
+        let o = out.to_str().unwrap();
+        let args = [
+            scene.to_str().unwrap(),
+            "--set",
+            "run.dt=0.5",
+            "--set",
+            "fluid.a=5000",
+            "--output",
+            o,
+        ];
+        let l = expect_unstable(ranks, &args, &out, true);
         assert!(l.contains("particle") && l.contains("hint:"), "{l}");
-        let f =
-            dpd_par::output::h5::H5File::open_read(&out).expect("file readable after instability");
-        assert_eq!(f.get_attr_str("/parameters", "status").unwrap(), "unstable");
+        let f = dpd_par::output::h5::H5File::open_read(&out).unwrap();
         assert!(f.exists("/particles/all/position/value"));
     }
 }
@@ -188,24 +180,18 @@ fn a_pair_force_beyond_the_fixed_point_range_is_reported() {
     let scene = write(&dir, "s.toml", GOOD);
     for ranks in [1, 2] {
         let out = dir.join(format!("o{ranks}.h5"));
-        let o = run(
-            ranks,
-            &[
-                scene.to_str().unwrap(),
-                "--set",
-                "fluid.a=1e14",
-                "--output",
-                out.to_str().unwrap(),
-            ],
-        );
-        assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
-        let lines = error_lines(&o);
-        assert_eq!(lines.len(), 1, "{}", stderr(&o));
+        let o = out.to_str().unwrap();
+        let args = [
+            scene.to_str().unwrap(),
+            "--set",
+            "fluid.a=1e14",
+            "--output",
+            o,
+        ];
+        let l = expect_unstable(ranks, &args, &out, false);
         assert!(
-            lines[0].contains("beyond the fixed-point range") && lines[0].contains("particle"),
-            "{}",
-            lines[0]
+            l.contains("beyond the fixed-point range") && l.contains("particle"),
+            "{l}"
         );
-        assert!(dpd_par::output::h5::H5File::open_read(&out).is_ok());
     }
 }

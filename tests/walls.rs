@@ -269,6 +269,14 @@ fn what_walls_cannot_take_is_a_one_line_error() {
             "particles[0].position=[4.5, 3.0, 6.5]",
             vec!["'particles[0].position'", "inside the box"],
         ),
+        (
+            "walls.slip_length=-0.1",
+            vec!["'walls.slip_length'", ">= 0"],
+        ),
+        (
+            "walls.slip_length=1.5",
+            vec!["'walls.slip_length'", "at most walls.shear_range"],
+        ),
     ] {
         for ranks in [1, 2] {
             let mut args = vec![s, "--check", "--output", o, "--set", set];
@@ -276,6 +284,8 @@ fn what_walls_cannot_take_is_a_one_line_error() {
                 "walls.update_every=0",
                 "walls.shear_range=3.5",
                 "walls.density_bins=0",
+                "walls.slip_length=-0.1",
+                "walls.slip_length=1.5",
             ] {
                 if set == extra {
                     args.extend(["--set", "walls.boundary=\"ebc\""]);
@@ -286,6 +296,34 @@ fn what_walls_cannot_take_is_a_one_line_error() {
             }
             expect_input_error(ranks, &args, &must);
         }
+    }
+}
+
+/// A controller driven past its bound (a density gain of 10^6: the first update's
+/// correction is far beyond it) stops the run with exit 3, naming the wall, the correction
+/// and the bound, the same on 1 and 2 ranks, and leaves a readable file.
+#[test]
+fn a_runaway_controller_stops_the_run() {
+    let dir = scratch("walls-runaway");
+    let scene = write(&dir, "w.toml", &walled("fbc"));
+    for ranks in [1, 2] {
+        let out = dir.join(format!("r{ranks}.h5"));
+        let o = out.to_str().unwrap();
+        let args = [
+            scene.to_str().unwrap(),
+            "--set",
+            "walls.density_gain=1e6",
+            "--output",
+            o,
+        ];
+        let l = expect_unstable(ranks, &args, &out, true);
+        assert!(
+            l.starts_with("unstable: step 50: the ")
+                && l.contains("wall's density correction")
+                && l.contains("beyond its bound")
+                && l.contains("hint: lower walls.density_gain"),
+            "{l}"
+        );
     }
 }
 

@@ -141,6 +141,8 @@ pub struct Walls {
     pub shear_range: f64,
     pub shear_power: f64,
     pub shear_gain: f64,
+    /// The near-wall layer's slip length the shear controller compensates (0: the paper's).
+    pub slip_length: f64,
     /// Steps between controller updates.
     pub update_every: u64,
 }

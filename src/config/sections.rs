@@ -420,6 +420,15 @@ pub fn walls(r: &mut Reader) -> Result<Option<Walls>, InputError> {
             "must be at most 16",
         ));
     }
+    let shear_range = r.positive("walls.shear_range", Some(1.0))?;
+    let slip_length = r.non_negative("walls.slip_length", Some(0.0))?;
+    if slip_length > shear_range {
+        return Err(r.err(
+            "walls.slip_length",
+            &slip_length.to_string(),
+            format!("must be at most walls.shear_range = {shear_range} (the bins it is read from)"),
+        ));
+    }
     let update_every = r.u64("walls.update_every", Some(400))?;
     if update_every == 0 {
         return Err(r.err("walls.update_every", "0", "must be >= 1"));
@@ -440,19 +449,21 @@ pub fn walls(r: &mut Reader) -> Result<Option<Walls>, InputError> {
                 WallBoundary::Particles => 0.0,
             }),
         )?,
-        shear_range: r.positive("walls.shear_range", Some(1.0))?,
+        shear_range,
         shear_power,
         shear_gain: r.non_negative("walls.shear_gain", Some(if ebc { 1.0 } else { 0.0 }))?,
+        slip_length,
         update_every,
     }))
 }
 
 /// The controllers' keys, which only FBC and EBC read.
-const WALL_CONTROL_KEYS: [&str; 6] = [
+const WALL_CONTROL_KEYS: [&str; 7] = [
     "walls.density_bins",
     "walls.density_gain",
     "walls.shear_range",
     "walls.shear_power",
     "walls.shear_gain",
+    "walls.slip_length",
     "walls.update_every",
 ];

@@ -425,12 +425,13 @@ fn neighbour_list_rows<F: PairForce>(force: &F, c: &Config, built: bool) -> Resu
     let mut cells = CellList::default();
     cells.build(&dec, &p, &cell_of, halo.ghosts_left, halo.ghosts_right);
     let (mut list, mut sc) = (NeighborList::default(), PairScratch::default());
-    list.build(&cells, &bx, RC, skin, &p, &mut sc);
+    let tables = c.tables();
+    list.build(&cells, &bx, RC, skin, &p, &tables, &mut sc);
     if !built {
         move_to_now(c, &mut p, &mut halo, F::NEEDS_VELOCITY);
     }
     let mut acc = vec![[0i64; 3]; p.n_local];
-    if let Some(o) = accumulate(force, &list, &bx, RC, &c.tables(), &p, &mut acc, &mut sc) {
+    if let Some(o) = accumulate(force, &list, &bx, RC, &tables, &p, &mut acc, &mut sc) {
         return Err(format!("overflow {o:?}"));
     }
     let mut rows = vec![[0i64; 3]; c.n()];

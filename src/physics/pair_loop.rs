@@ -145,6 +145,8 @@ pub struct PairTables {
     a_ij: Vec<f64>,
     /// Frozen-frozen pairs change no trajectory; they are skipped (and so do not enter drag).
     skip: Vec<bool>,
+    /// Per species: any partner skipped.
+    skip_any: Vec<bool>,
 }
 
 impl PairTables {
@@ -159,6 +161,18 @@ impl PairTables {
         self.a_ij[si as usize * self.n_species + sj as usize]
     }
 
+    /// Whether the pair of species `si` and `sj` is skipped.
+    #[inline(always)]
+    pub fn skips(&self, si: u16, sj: u16) -> bool {
+        self.skip[si as usize * self.n_species + sj as usize]
+    }
+
+    /// Whether species `s` skips any partner (a frozen species, when another is frozen).
+    #[inline(always)]
+    pub fn skips_any(&self, s: u16) -> bool {
+        self.skip_any[s as usize]
+    }
+
     pub fn new(a: &[f64], frozen: &[bool]) -> Self {
         let n = a.len();
         let mut a_ij = vec![0.0; n * n];
@@ -169,10 +183,14 @@ impl PairTables {
                 skip[i * n + j] = frozen[i] && frozen[j];
             }
         }
+        let skip_any = (0..n)
+            .map(|i| skip[i * n..(i + 1) * n].contains(&true))
+            .collect();
         PairTables {
             n_species: n,
             a_ij,
             skip,
+            skip_any,
         }
     }
 }
@@ -275,13 +293,15 @@ impl NeighborList {
         self.j.len().saturating_sub(SLACK)
     }
 
-    /// Builds the list from the cell list (cells at least `r_list` wide).
+    /// Builds the list from the cell list (cells at least `r_list` wide), without the pairs
+    /// `tables` skips (frozen with frozen), so the force pass need not look for them.
     ///
     /// Per cell, the members of the cell and its half shell are copied into one contiguous
     /// buffer, shifted across periodic boundaries, and each particle of the cell is tested
     /// against it without branches. Shifted coordinates can differ from the minimum image
     /// in the last bit, so the test is slightly loose; the force pass applies the exact rc.
     #[inline(never)]
+    #[allow(clippy::too_many_arguments)]
     pub fn build(
         &mut self,
         cells: &CellList,
@@ -289,6 +309,7 @@ impl NeighborList {
         rc: f64,
         skin: f64,
         p: &Particles,
+        tables: &PairTables,
         sc: &mut PairScratch,
     ) {
         let r_list = rc + skin;
@@ -402,7 +423,16 @@ impl NeighborList {
                         }
                         // Compacted into scratch, so the list only grows by the hits.
                         let m = compact::below(r2, nj, loose, &mut sc.hits);
-                        self.j.extend_from_slice(&sc.hits[..m]);
+                        let si = p.species[i];
+                        if tables.skips_any(si) {
+                            let sp = &p.species;
+                            let kept = sc.hits[..m]
+                                .iter()
+                                .filter(|&&j| !tables.skips(si, sp[j as usize]));
+                            self.j.extend(kept);
+                        } else {
+                            self.j.extend_from_slice(&sc.hits[..m]);
+                        }
                         self.i.resize(self.j.len(), i as u32);
                     }
                 }
@@ -411,6 +441,10 @@ impl NeighborList {
         // Padding, so the force pass may load whole groups of 8 past the last entry.
         self.i.extend([0; SLACK]);
         self.j.extend([0; SLACK]);
+        // The scalar rows left the skipped pairs out as they went.
+        if simd {
+            self.drop_skipped(&p.species, tables);
+        }
     }
 
     /// The listed pairs (i, j) as particle indices.
@@ -424,7 +458,7 @@ impl NeighborList {
 
     /// Drops the pairs `tables` skips (frozen with frozen), which add nothing: walls' frozen
     /// layers hold many. The rest keep their order, so every row stays contiguous.
-    pub fn drop_skipped(&mut self, species: &[u16], tables: &PairTables) {
+    fn drop_skipped(&mut self, species: &[u16], tables: &PairTables) {
         if !tables.skip.iter().any(|&s| s) {
             return;
         }
@@ -561,23 +595,14 @@ fn fill(
     (k, m)
 }
 
-/// Species terms of the batch: a_ij from the table, and the pairs the table skips (frozen
-/// with frozen) squeezed out, order kept; returns the new fill.
-fn species_terms(tables: &PairTables, sp: &[u16], bt: &mut Batch, m: usize) -> usize {
+/// Species terms of the batch: a_ij from the table (the list holds no pair it skips).
+fn species_terms(tables: &PairTables, sp: &[u16], bt: &mut Batch, m: usize) {
     let ns = tables.n_species;
-    let mut w = 0;
     for k in 0..m {
         let t = sp[bt.bi[k] as usize] as usize * ns + sp[bt.bj[k] as usize] as usize;
-        bt.bi[w] = bt.bi[k];
-        bt.bj[w] = bt.bj[k];
-        bt.dx[w] = bt.dx[k];
-        bt.dy[w] = bt.dy[k];
-        bt.dz[w] = bt.dz[k];
-        bt.r2[w] = bt.r2[k];
-        bt.a[w] = tables.a_ij[t];
-        w += !tables.skip[t] as usize;
+        debug_assert!(!tables.skip[t], "a skipped pair in the list");
+        bt.a[k] = tables.a_ij[t];
     }
-    w
 }
 
 /// Velocity terms of the batch entries from `k0` on: `dd = d . (v~_i - v~_j)` (symmetric
@@ -608,11 +633,11 @@ fn flush<F: PairForce>(
     acc: &mut [[i64; 3]],
     overflow: &mut Option<Overflow>,
 ) {
-    let mut m = m.min(BATCH);
+    let m = m.min(BATCH);
     if let Some(a) = tables.uniform() {
         bt.a[..m].fill(a);
     } else {
-        m = species_terms(tables, &p.species, bt, m);
+        species_terms(tables, &p.species, bt, m);
     }
     let done = if simd {
         // SAFETY: AVX-512F was detected; batch indices are below n_total < 2^29.

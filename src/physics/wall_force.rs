@@ -109,8 +109,24 @@ pub struct ShearControl {
     pub range: f64,
     pub power: f64,
     pub gain: f64,
+    /// The near-wall layer's Navier slip length b that the controller compensates: it drives
+    /// v_s + b dv/dh (dv/dh from the two bins) to the wall's velocity, so that the interior's
+    /// profile, not the layer's, extrapolates to it (0: the paper's controller).
+    pub slip_length: f64,
     /// The tangential force F_s of each wall (x, y).
     pub force: [[f64; 2]; 2],
+}
+
+impl ShearControl {
+    /// The controlled velocity at the surface from the two bins' means (centres range/4 and
+    /// 3 range/4): 1.5 v_0 - 0.5 v_1, plus b (v_1 - v_0) / (range/2).
+    fn surface_velocity(&self, v0: f64, v1: f64) -> f64 {
+        let v_s = 1.5 * v0 - 0.5 * v1;
+        match self.slip_length {
+            0.0 => v_s,
+            b => v_s + b * (v1 - v0) / (0.5 * self.range),
+        }
+    }
 }
 
 /// What a wall model asks of [`BoundaryForce`].
@@ -130,6 +146,17 @@ pub struct BoundarySpec {
     pub n_free: f64,
     /// Area of a wall, Lx Ly.
     pub area: f64,
+}
+
+/// A controller whose correction left its bound: the run stops instead of driving the fluid
+/// with an ever larger force.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Runaway {
+    pub wall: usize,
+    /// "density correction" or "shear force".
+    pub what: &'static str,
+    pub value: f64,
+    pub limit: f64,
 }
 
 /// The boundary force of FBC or EBC with its controllers.
@@ -256,8 +283,16 @@ impl BoundaryForce {
         &self.sums
     }
 
-    /// Updates the controllers from the globally summed `sums` (then zero on every rank).
-    pub fn update(&mut self) {
+    /// The largest |correction| or |F_s| a controller may reach: twice the half-space's
+    /// normal force at the surface plus 10 kT/rc, so a wall's own force scale (a correction
+    /// that large means the controller is fighting something it cannot fix).
+    pub fn limit(&self) -> f64 {
+        2.0 * self.spec.normal.at(0.0) + 10.0
+    }
+
+    /// Updates the controllers from the globally summed `sums` (then zero on every rank);
+    /// the same state on every rank, so the same verdict on the bound.
+    pub fn update(&mut self) -> Result<(), Runaway> {
         let samples = self.sampled.max(1) as f64;
         let s = &mut self.spec;
         let nd = s.density.as_ref().map_or(0, |d| d.bins);
@@ -292,7 +327,7 @@ impl BoundaryForce {
                 };
                 for comp in 0..2 {
                     if let (Some(v0), Some(v1)) = (mean(0, comp), mean(1, comp)) {
-                        let slip = 1.5 * v0 - 0.5 * v1 - s.wall_velocity[w][comp];
+                        let slip = c.surface_velocity(v0, v1) - s.wall_velocity[w][comp];
                         c.force[w][comp] += c.gain * slip;
                     }
                 }
@@ -301,6 +336,35 @@ impl BoundaryForce {
         self.sums.iter_mut().for_each(|x| *x = 0);
         self.sampled = 0;
         self.updates += 1;
+        self.check_bound()
+    }
+
+    /// The first correction beyond [`Self::limit`], if any (NaN counts as beyond).
+    pub fn check_bound(&self) -> Result<(), Runaway> {
+        let limit = self.limit();
+        let s = &self.spec;
+        let density = s.density.iter().flat_map(|d| {
+            (0..2).flat_map(move |w| {
+                d.correction[w]
+                    .iter()
+                    .map(move |&v| (w, "density correction", v))
+            })
+        });
+        let shear = s.shear.iter().flat_map(|c| {
+            (0..2).flat_map(move |w| c.force[w].iter().map(move |&v| (w, "shear force", v)))
+        });
+        match density
+            .chain(shear)
+            .find(|&(_, _, v)| v.is_nan() || v.abs() > limit)
+        {
+            Some((wall, what, value)) => Err(Runaway {
+                wall,
+                what,
+                value,
+                limit,
+            }),
+            None => Ok(()),
+        }
     }
 
     /// The controllers' state for a checkpoint: (values, globally summed `sums`, which the
@@ -415,6 +479,27 @@ mod tests {
         p
     }
 
+    /// A shear controller (range 1, p 2) on [`spec`]'s walls.
+    fn shear(gain: f64, slip_length: f64) -> BoundaryForce {
+        let c = ShearControl {
+            range: 1.0,
+            power: 2.0,
+            gain,
+            slip_length,
+            force: [[0.0; 2]; 2],
+        };
+        BoundaryForce::new(spec(None, Some(c)))
+    }
+
+    /// Fluid faster than the upper wall (0.5) next to it: bins at h 0.25 (v 0.8) and 0.75
+    /// (v 0.7), so v_s = 0.85.
+    fn slipping_at_the_upper_wall() -> Particles {
+        particles(&[
+            ([0.5, 0.5, 4.75], [0.8, 0.0, 0.0], 0),
+            ([0.5, 0.5, 4.25], [0.7, 0.0, 0.0], 0),
+        ])
+    }
+
     /// The force points into the fluid from each wall, frozen species feel none, and the
     /// walls take the reaction.
     #[test]
@@ -442,20 +527,10 @@ mod tests {
     /// then slows the particles there; the sums are reset after the update.
     #[test]
     fn the_shear_controller_opposes_slip() {
-        let c = ShearControl {
-            range: 1.0,
-            power: 2.0,
-            gain: 2.0,
-            force: [[0.0; 2]; 2],
-        };
-        let mut b = BoundaryForce::new(spec(None, Some(c)));
-        // Upper wall at 0.5: bins at h 0.25 (v 0.8) and 0.75 (v 0.7): v_s = 0.85.
-        let p = particles(&[
-            ([0.5, 0.5, 4.75], [0.8, 0.0, 0.0], 0),
-            ([0.5, 0.5, 4.25], [0.7, 0.0, 0.0], 0),
-        ]);
+        let mut b = shear(2.0, 0.0);
+        let p = slipping_at_the_upper_wall();
         b.sample(&p);
-        b.update();
+        b.update().unwrap();
         let fs = b.spec.shear.as_ref().unwrap().force[1];
         assert!((fs[0] - 2.0 * 0.35).abs() < 1e-9 && fs[1] == 0.0, "{fs:?}");
         assert_eq!(b.spec.shear.as_ref().unwrap().force[0], [0.0; 2]);
@@ -484,7 +559,7 @@ mod tests {
             ([0.5, 0.5, 3.0], [0.0; 3], 0),
         ]);
         b.sample(&p);
-        b.update();
+        b.update().unwrap();
         // Lower wall: bin 0 holds 4 per unit volume against 0 in bin 1 (correction 6), bin 1
         // 0 against the interior (-1); the upper wall's bins are empty (0, then -1).
         let c = b.spec.density.as_ref().unwrap().correction.clone();
@@ -501,5 +576,39 @@ mod tests {
         again.restore(&b.state(), b.sums(), true).unwrap();
         assert_eq!(again.state(), b.state());
         assert!(again.restore(&[0.0], b.sums(), true).is_err());
+    }
+
+    /// A controller pushed past its bound stops the run: the update names the wall, the
+    /// correction and the bound; within the bound it does not.
+    #[test]
+    fn a_runaway_controller_is_reported() {
+        let mut b = shear(1.0, 0.0);
+        let limit = b.limit();
+        assert!((limit - (2.0 * b.spec.normal.at(0.0) + 10.0)).abs() < 1e-12);
+        // Slip 0.35 at the upper wall (the test above): F_s grows by 0.35 an update.
+        let p = slipping_at_the_upper_wall();
+        b.spec.shear.as_mut().unwrap().force[1][0] = limit - 0.3;
+        b.sample(&p);
+        let r = b.update().unwrap_err();
+        assert_eq!((r.wall, r.what, r.limit), (1, "shear force", limit));
+        assert!((r.value - (limit + 0.05)).abs() < 1e-9, "{r:?}");
+        b.spec.shear.as_mut().unwrap().force[1][0] = 0.0;
+        b.sample(&p);
+        assert!(b.update().is_ok());
+        b.spec.shear.as_mut().unwrap().force[0][1] = f64::NAN;
+        assert_eq!(b.check_bound().unwrap_err().wall, 0);
+    }
+
+    /// With a slip length b the two-bin controller drives v_s + b dv/dh (not v_s) to the
+    /// wall's velocity: the bins of the shear test above (v 0.8 at h 0.25, 0.7 at 0.75, upper
+    /// wall at 0.5) with b = 0.1 give 0.85 + 0.1 (-0.2) - 0.5 = 0.33.
+    #[test]
+    fn a_slip_length_shifts_the_controllers_target() {
+        let mut b = shear(1.0, 0.1);
+        let p = slipping_at_the_upper_wall();
+        b.sample(&p);
+        b.update().unwrap();
+        let fs = b.spec.shear.as_ref().unwrap().force[1];
+        assert!((fs[0] - 0.33).abs() < 1e-9, "{fs:?}");
     }
 }

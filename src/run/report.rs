@@ -234,8 +234,12 @@ fn boundary_terms(w: &config::Walls, b: &BoundaryForce) -> String {
         );
     }
     if let Some(c) = &s.shear {
+        let slip = match c.slip_length {
+            0.0 => String::new(),
+            b => format!(", slip length {b} compensated"),
+        };
         t += &format!(
-            ", shear controller (h < {}, weight (1 - h/{})^{}, gain {})",
+            ", shear controller (h < {}, weight (1 - h/{})^{}, gain {}{slip})",
             c.range, c.range, c.power, c.gain
         );
     }

@@ -318,6 +318,7 @@ fn boundary_force(
             range: w.shear_range,
             power: w.shear_power,
             gain: w.shear_gain,
+            slip_length: w.slip_length,
             force: [[0.0; 2]; 2],
         }),
         update_every: w.update_every,

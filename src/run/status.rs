@@ -54,6 +54,7 @@ impl Status {
             Some(Fault::Lost(l)) => (1, l.id),
             Some(Fault::NonFinite { id, .. }) => (2, id),
             Some(Fault::Overflow(o)) => (3, o.id_a.min(o.id_b)),
+            Some(Fault::Controller(r)) => (4, r.wall as u32),
         };
         // Highest code wins, then the lowest id: the same report on any rank count.
         self.words[FAULT] = if code == 0 {
@@ -82,6 +83,22 @@ impl Status {
 
 /// The agreed fault in words: the rank that saw it contributes the value, others add zero.
 fn fault_message(t: &dyn Transport, e: &Engine, code: i64, id: u32) -> String {
+    let step = e.step;
+    if code == 4 {
+        // Every rank holds the same controllers (whatever fault it saw first): no reduction.
+        let r = e
+            .walls
+            .as_ref()
+            .and_then(|w| w.boundary.as_ref())
+            .and_then(|b| b.check_bound().err());
+        if let Some(r) = r {
+            let wall = ["lower", "upper"][r.wall];
+            return format!(
+                "step {step}: the {wall} wall's {} = {:e} is beyond its bound {:e} (twice the wall's normal force at the surface + 10); hint: lower walls.density_gain or walls.shear_gain, or check that the walls can hold the flow (run.dt, body forces)",
+                r.what, r.value, r.limit
+            );
+        }
+    }
     let mine = match e.fault {
         Some(Fault::Overflow(o)) if code == 3 && o.id_a.min(o.id_b) == id => o.value,
         Some(Fault::NonFinite { id: i, value, .. }) if code == 2 && i == id => value,
@@ -94,7 +111,6 @@ fn fault_message(t: &dyn Transport, e: &Engine, code: i64, id: u32) -> String {
     }
     t.sum_f64(&mut v);
     let value = if v[1] > 0.0 { f64::NAN } else { v[0] };
-    let step = e.step;
     match code {
         3 => format!(
             "step {step}: particle {id}: pair force = {value:e} is beyond the fixed-point range (|F| < {FORCE_LIMIT:e} per pair); hint: reduce run.dt or the conservative a, or check for overlapping placed particles"

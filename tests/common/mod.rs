@@ -156,6 +156,27 @@ pub fn expect_input_error(ranks: usize, args: &[&str], must_contain: &[&str]) {
     assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
 }
 
+/// Runs `args` (whose output file is `out`) on `ranks`, which must stop as unstable: exit 3,
+/// one `unstable:` line (returned), and a readable file, whose status says so when the run
+/// got past its first step (`stepped`).
+pub fn expect_unstable(ranks: usize, args: &[&str], out: &Path, stepped: bool) -> String {
+    let o = run(ranks, args);
+    assert_eq!(
+        o.status.code(),
+        Some(3),
+        "{args:?} on {ranks}: {}",
+        stderr(&o)
+    );
+    let lines = error_lines(&o);
+    assert_eq!(lines.len(), 1, "{}", stderr(&o));
+    assert!(lines[0].starts_with("unstable: step "), "{}", lines[0]);
+    let f = dpd_par::output::h5::H5File::open_read(out).expect("file readable after instability");
+    if stepped {
+        assert_eq!(f.get_attr_str("/parameters", "status").unwrap(), "unstable");
+    }
+    lines[0].clone()
+}
+
 /// Writes `text` as a scene in `dir`, runs it quietly on `n` ranks into `<name>.h5` there,
 /// and returns the output path.
 pub fn run_scene(n: usize, dir: &Path, name: &str, text: &str) -> PathBuf {
