@@ -102,6 +102,46 @@ fn restart_on_other_rank_counts_is_byte_identical() {
             "diffusion {d_full} vs {d_rest}"
         );
     }
+    refuses_what_would_change_the_run(scene, &ckpt, &full, &dir);
+}
+
+/// The checkpoint of the test above refuses a scene that would change the trajectory or the
+/// observers (one line naming the key, exit 2, on 1 and 2 ranks); a file that is not a
+/// checkpoint is refused too.
+fn refuses_what_would_change_the_run(
+    scene: &str,
+    ckpt: &std::path::Path,
+    output: &std::path::Path,
+    dir: &std::path::Path,
+) {
+    let o = dir.join("never.h5");
+    let (ck, o) = (ckpt.to_str().unwrap(), o.to_str().unwrap());
+    for (set, key) in [
+        (
+            "run.dt=0.005",
+            "'run.dt' = 0.005 differs from the checkpoint's 0.01",
+        ),
+        ("run.seed=7", "'run.seed'"),
+        ("run.skin=0.4", "'run.skin'"),
+        ("thermostat.gamma=3.0", "'thermostat.gamma'"),
+        ("fluid.a=30.0", "'species[0].a' = 30.0"),
+        ("observe.msd.window=2.0", "'observe.msd.window'"),
+    ] {
+        for ranks in [1, 2] {
+            let args = [scene, "--restart", ck, "--set", set, "--output", o];
+            expect_input_error(ranks, &args, &[key, "a restart may change only run.steps"]);
+        }
+    }
+    let text = write(dir, "not-hdf5.h5", "plain text");
+    for (file, words) in [
+        (output.to_str().unwrap(), "is not a dpd-par checkpoint"),
+        (text.to_str().unwrap(), "not-hdf5.h5"),
+    ] {
+        for ranks in [1, 2] {
+            let args = [scene, "--restart", file, "--output", o];
+            expect_input_error(ranks, &args, &[words]);
+        }
+    }
 }
 
 #[test]

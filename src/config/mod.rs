@@ -2,6 +2,7 @@
 //! kernels; every rule a value must obey is checked here, once, with a one-line error.
 
 pub mod reader;
+pub mod restart;
 mod sections;
 mod validate;
 

@@ -132,8 +132,24 @@ pub fn load(t: &dyn Transport, o: &Options) -> Result<Loaded, Failure> {
         .map(|path| checkpoint::read(Path::new(path)))
         .transpose()
         .map_err(Failure::Input)?;
+    let resolved = scene.to_toml();
+    if let (Some(r), Some(path)) = (&restart, &o.restart) {
+        // Every rank read the same checkpoint: the same verdict everywhere.
+        let newer = config::restart::compare(&r.scene_toml, &resolved).map_err(|e| {
+            Failure::Input(format!(
+                "{}: --restart '{path}': {e}; a restart may change only run.steps, output.* and observe.every",
+                o.scene
+            ))
+        })?;
+        if t.rank() == 0 && !newer.is_empty() {
+            eprintln!(
+                "note: --restart '{path}': keys newer than the checkpoint, taken from the scene: {}",
+                newer.join(", ")
+            );
+        }
+    }
     Ok(Loaded {
-        resolved: scene.to_toml(),
+        resolved,
         scene,
         input_text,
         target,
