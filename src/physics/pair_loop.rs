@@ -459,16 +459,14 @@ impl NeighborList {
     /// Drops the pairs `tables` skips (frozen with frozen), which add nothing: walls' frozen
     /// layers hold many. The rest keep their order, so every row stays contiguous.
     fn drop_skipped(&mut self, species: &[u16], tables: &PairTables) {
-        if !tables.skip.iter().any(|&s| s) {
+        if !tables.skip_any.contains(&true) {
             return;
         }
         let n = self.entries();
-        let ns = tables.n_species;
         let mut kept = 0;
         for k in 0..n {
             let (i, j) = (self.i[k], self.j[k]);
-            let t = species[i as usize] as usize * ns + species[j as usize] as usize;
-            if !tables.skip[t] {
+            if !tables.skips(species[i as usize], species[j as usize]) {
                 self.i[kept] = i;
                 self.j[kept] = j;
                 kept += 1;

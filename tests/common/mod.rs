@@ -140,41 +140,40 @@ pub fn error_lines(o: &std::process::Output) -> Vec<String> {
         .collect()
 }
 
-pub fn expect_input_error(ranks: usize, args: &[&str], must_contain: &[&str]) {
+/// Runs `args` on `ranks`: it must exit with `code` and print exactly one error line, which
+/// it returns.
+fn expect_one_error_line(ranks: usize, args: &[&str], code: i32) -> String {
     let o = run(ranks, args);
     assert_eq!(
         o.status.code(),
-        Some(2),
+        Some(code),
         "{args:?} on {ranks}: {}",
         stderr(&o)
     );
     let lines = error_lines(&o);
     assert_eq!(lines.len(), 1, "{args:?}: {}", stderr(&o));
-    for m in must_contain {
-        assert!(lines[0].contains(m), "{:?} lacks {m:?}", lines[0]);
-    }
     assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+    lines[0].clone()
+}
+
+pub fn expect_input_error(ranks: usize, args: &[&str], must_contain: &[&str]) {
+    let line = expect_one_error_line(ranks, args, 2);
+    for m in must_contain {
+        assert!(line.contains(m), "{line:?} lacks {m:?}");
+    }
 }
 
 /// Runs `args` (whose output file is `out`) on `ranks`, which must stop as unstable: exit 3,
 /// one `unstable:` line (returned), and a readable file, whose status says so when the run
 /// got past its first step (`stepped`).
 pub fn expect_unstable(ranks: usize, args: &[&str], out: &Path, stepped: bool) -> String {
-    let o = run(ranks, args);
-    assert_eq!(
-        o.status.code(),
-        Some(3),
-        "{args:?} on {ranks}: {}",
-        stderr(&o)
-    );
-    let lines = error_lines(&o);
-    assert_eq!(lines.len(), 1, "{}", stderr(&o));
-    assert!(lines[0].starts_with("unstable: step "), "{}", lines[0]);
+    let line = expect_one_error_line(ranks, args, 3);
+    assert!(line.starts_with("unstable: step "), "{line}");
     let f = dpd_par::output::h5::H5File::open_read(out).expect("file readable after instability");
     if stepped {
         assert_eq!(f.get_attr_str("/parameters", "status").unwrap(), "unstable");
     }
-    lines[0].clone()
+    line
 }
 
 /// Writes `text` as a scene in `dir`, runs it quietly on `n` ranks into `<name>.h5` there,
