@@ -3,6 +3,7 @@
 # (the integration tests run the real binary under mpirun on 1-4 ranks).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
+started="$(date +%s)"
 bash scripts/setup.sh
 . scripts/mpi-env.sh
 log="$(mktemp)"
@@ -138,5 +139,18 @@ else
 fi
 passed="$(awk '/^test result:/ { for (i = 1; i <= NF; i++) if ($i ~ /^passed;?$/) s += $(i-1) } END { print s + 0 }' "$log")"
 failed="$(awk '/^test result:/ { for (i = 1; i <= NF; i++) if ($i ~ /^failed;?$/) s += $(i-1) } END { print s + 0 }' "$log")"
+# Which vector kernels each vector test ran on this host (each test writes its line past the
+# harness's capture), and the host they hold for.
+flags="$(grep -m1 '^flags' /proc/cpuinfo 2> /dev/null || true)"
+best=none
+case " $flags " in *" avx2 "*) best=AVX2 ;; esac
+case " $flags " in *" avx512f "*) best=AVX-512F ;; esac
+echo "host: $(grep -m1 'model name' /proc/cpuinfo 2> /dev/null | cut -d: -f2 | sed 's/^ //'), best vector unit $best"
+grep '^vector path: ' "$log" | sort -u
+if ! grep -q '^vector path: ' "$log"; then
+    echo "no vector test said which kernels it ran"
+    status=1
+fi
 echo "tests: $passed passed, $failed failed"
+echo "test.sh took $(($(date +%s) - started)) s"
 exit "$status"

@@ -77,6 +77,12 @@ mod tests {
 
     #[test]
     fn keeps_the_same_indices_in_order_as_a_filter() {
+        let what = if crate::cpu::vector().avx2 {
+            "AVX2 against a scalar filter"
+        } else {
+            "skipped: no AVX2 (the scalar loop against a scalar filter)"
+        };
+        crate::cpu::report_test_path("compact::keeps_the_same_indices_in_order", what);
         for n in [0, 1, 7, 8, 9, 64, 1001] {
             let r2: Vec<f64> = (0..n).map(|k| ((k * 7919) % 101) as f64 / 50.0).collect();
             let idx: Vec<u32> = (0..n as u32).map(|k| k * 3 + 1).collect();

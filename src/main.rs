@@ -41,7 +41,14 @@ struct Cli {
 }
 
 fn main() {
-    let cli = Cli::parse();
+    let cli = Cli::try_parse().unwrap_or_else(|e| {
+        // Before MPI starts, the launcher's rank variable says who prints: one line, not
+        // one per rank.
+        if launcher_rank() == 0 {
+            let _ = e.print();
+        }
+        std::process::exit(if e.use_stderr() { 2 } else { 0 });
+    });
     // A closed pipe ends the process quietly, as for any Unix tool (`dpd-par --check | head`),
     // instead of a panic in println!.
     // SAFETY: called before any thread exists; SIG_DFL is a valid disposition.
@@ -84,4 +91,18 @@ fn main() {
         // `universe` drops here: MPI_Finalize on every rank before exiting.
     };
     std::process::exit(code);
+}
+
+/// This process's rank as the MPI launcher (OpenMPI, MPICH/PMI, PMIx, Slurm) announces it;
+/// 0 without one.
+fn launcher_rank() -> u32 {
+    [
+        "OMPI_COMM_WORLD_RANK",
+        "PMIX_RANK",
+        "PMI_RANK",
+        "SLURM_PROCID",
+    ]
+    .iter()
+    .find_map(|k| std::env::var(k).ok()?.parse().ok())
+    .unwrap_or(0)
 }

@@ -248,45 +248,45 @@ impl BlockAverager {
         s
     }
 
-    /// Inverse of `to_state`. Panics on a slice that `to_state` cannot have
-    /// produced: silently restarting statistics from garbage would be worse.
-    pub fn from_state(state: &[f64]) -> Self {
-        assert!(
-            state.len() >= 2 && state[0] == STATE_TAG,
-            "BlockAverager::from_state: bad tag"
-        );
-        let nl = as_count(state[1]) as usize;
-        assert!(
-            nl >= 1 && state.len() == 2 + FIELDS_PER_LEVEL * nl,
-            "BlockAverager::from_state: length {} does not match {} levels",
-            state.len(),
-            nl
-        );
+    /// Inverse of `to_state`. Refuses a slice that `to_state` cannot have produced, with what
+    /// is wrong: silently restarting statistics from garbage would be worse.
+    pub fn from_state(state: &[f64]) -> Result<Self, String> {
+        if state.len() < 2 || state[0] != STATE_TAG {
+            return Err("a block average's state has a bad tag".into());
+        }
+        let nl = as_count(state[1])? as usize;
+        if nl < 1 || state.len() != 2 + FIELDS_PER_LEVEL * nl {
+            return Err(format!(
+                "a block average's state has length {} for {nl} levels",
+                state.len()
+            ));
+        }
         let levels = state[2..]
             .chunks_exact(FIELDS_PER_LEVEL)
-            .map(|f| Level {
-                n: as_count(f[0]),
-                mean: f[1],
-                m2: f[2],
-                pending: if f[3] == 0.0 {
-                    None
-                } else if f[3] == 1.0 {
-                    Some(f[4])
-                } else {
-                    panic!("BlockAverager::from_state: pending flag {}", f[3])
-                },
+            .map(|f| {
+                let pending = match f[3] {
+                    0.0 => None,
+                    1.0 => Some(f[4]),
+                    x => return Err(format!("a block average's pending flag is {x}")),
+                };
+                Ok(Level {
+                    n: as_count(f[0])?,
+                    mean: f[1],
+                    m2: f[2],
+                    pending,
+                })
             })
-            .collect();
-        BlockAverager { levels }
+            .collect::<Result<_, String>>()?;
+        Ok(BlockAverager { levels })
     }
 }
 
-fn as_count(x: f64) -> u64 {
-    assert!(
-        x >= 0.0 && x.fract() == 0.0 && x < 9_007_199_254_740_992.0,
-        "BlockAverager::from_state: {x} is not a count"
-    );
-    x as u64
+fn as_count(x: f64) -> Result<u64, String> {
+    if x >= 0.0 && x.fract() == 0.0 && x < 9_007_199_254_740_992.0 {
+        Ok(x as u64)
+    } else {
+        Err(format!("a block average's count is {x}"))
+    }
 }
 
 /// Ordinary least squares y = slope x + intercept.
@@ -494,7 +494,7 @@ mod tests {
         let mut a = BlockAverager::new();
         first.iter().for_each(|&x| a.push(x));
         let state = a.to_state();
-        let mut b = BlockAverager::from_state(&state);
+        let mut b = BlockAverager::from_state(&state).unwrap();
         assert_eq!(b, a);
         assert_eq!(
             b.to_state().iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
@@ -507,18 +507,32 @@ mod tests {
         assert_eq!(eb.stderr.to_bits(), ew.stderr.to_bits());
         assert_eq!(eb.n_eff.to_bits(), ew.n_eff.to_bits());
         assert_eq!(
-            BlockAverager::from_state(&BlockAverager::new().to_state()),
+            BlockAverager::from_state(&BlockAverager::new().to_state()).unwrap(),
             BlockAverager::new()
         );
     }
 
     #[test]
-    #[should_panic]
-    fn from_state_rejects_truncated() {
+    fn from_state_refuses_what_to_state_cannot_write() {
         let mut a = BlockAverager::new();
         (0..10).for_each(|i| a.push(i as f64));
         let s = a.to_state();
-        BlockAverager::from_state(&s[..s.len() - 1]);
+        let refuse = |s: &[f64], words: &str| {
+            let e = BlockAverager::from_state(s).unwrap_err();
+            assert!(e.contains(words), "{e}");
+        };
+        refuse(&s[..s.len() - 1], "length");
+        refuse(&s[..1], "bad tag");
+        let mut t = s.clone();
+        t[0] += 1.0;
+        refuse(&t, "bad tag");
+        let mut t = s.clone();
+        t[2] = 2.5;
+        refuse(&t, "count is 2.5");
+        let mut t = s.clone();
+        t[5] = 0.5;
+        refuse(&t, "pending flag is 0.5");
+        assert_eq!(BlockAverager::from_state(&s).unwrap(), a);
     }
 
     #[test]

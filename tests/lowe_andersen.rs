@@ -53,7 +53,9 @@ fn lowe_andersen_is_byte_identical_on_1_2_3_4_ranks() {
     let mut reference = None;
     for n in [1, 2, 3, 4] {
         let out = dir.join(format!("r{n}.h5"));
-        run_ok(n, &[scene, "--quiet", "--output", out.to_str().unwrap()]);
+        let every = ["--set", "observe.every=1", "--set", "observe.momentum=true"];
+        let args = [scene, "--quiet", "--output", out.to_str().unwrap()];
+        run_ok(n, &[&args[..], &every[..]].concat());
         let state = final_state_bits(&out);
         match &reference {
             None => reference = Some(state),
@@ -63,10 +65,30 @@ fn lowe_andersen_is_byte_identical_on_1_2_3_4_ranks() {
             }
         }
     }
-    // The drag includes the momentum the exchanges give the beads: it balances the body
-    // force only with it (N_free f = 3 * 462 * 0.01 = 13.86 in x, within noise).
-    let (fx, err) = result(&dir.join("r1.h5"), "drag_x");
-    assert!(fx.is_finite() && err > 0.0, "drag_x {fx} +- {err}");
+    // The drag includes the momentum the exchanges give the beads: the free particles'
+    // momentum changes by (N f - drag) dt in every step and component (N f = 3 * 462 *
+    // 0.01 = 13.86 in x). The fluid is still accelerating, and a sample of the drag
+    // fluctuates by about 200, so this is the check that can tell.
+    let r1 = dir.join("r1.h5");
+    let p = read_f64(&r1, "/observables/momentum/value");
+    let t = read_f64(&r1, "/observables/momentum/time");
+    let drag = read_f64(&r1, "/observables/drag/value");
+    let (m, beads) = (t.len(), 2);
+    assert_eq!((p.len(), drag.len()), (3 * m, 3 * beads * m));
+    let span = t[m - 1] - t[0];
+    for (c, nf) in [13.86, 0.0, 0.0].into_iter().enumerate() {
+        let rate = (p[3 * (m - 1) + c] - p[c]) / span;
+        let total = |s: usize| {
+            (0..beads)
+                .map(|b| drag[3 * (beads * s + b) + c])
+                .sum::<f64>()
+        };
+        let mean = (1..m).map(total).sum::<f64>() / (m - 1) as f64;
+        assert!(
+            (rate - (nf - mean)).abs() < 0.05,
+            "component {c}: dP/dt = {rate}, N f - drag = {nf} - {mean}"
+        );
+    }
 }
 
 #[test]
@@ -161,5 +183,10 @@ fn the_vector_kernels_change_no_bit_with_lowe_andersen() {
     let text = format!("{MIXED}\n[[particles]]\nspecies = \"bead\"\nposition = [4.5, 3.0, 3.5]\n");
     let dir = scratch("la-scalar");
     let scene = write(&dir, "scene.toml", &text);
-    assert_vector_and_scalar_agree(&dir, &scene, "300");
+    assert_vector_and_scalar_agree(
+        "lowe_andersen::the_vector_kernels_change_no_bit_with_lowe_andersen",
+        &dir,
+        &scene,
+        "300",
+    );
 }

@@ -1,5 +1,5 @@
 //! Physics through the real binary: temperature of fluid 6 and momentum conservation.
-//! The long checks against Table II (D, mu within 3 %) are in scripts/validate.sh.
+//! Table II's mu and D are checked in tests/paper.rs (5 %) and scripts/validate.sh (3 %).
 
 mod common;
 use common::*;
@@ -94,7 +94,12 @@ fn snapshots_rdf_msd_and_profile_are_written() {
         "MSD not monotonic: {msd:?}"
     );
     let (d, de) = result(&out, "diffusion");
-    assert!(d > 0.2 && d < 0.4 && de > 0.0, "D = {d} +- {de}");
+    // The paper's 0.299 is for L = 10 and long windows; a window of 2 time units in an 8^3
+    // box gives some 8 % less (0.275 +- 0.002). tests/paper.rs checks the shipped scene.
+    assert!(
+        d > 0.26 && d < 0.30 && de > 0.0 && de < 0.01,
+        "D = {d} +- {de}"
+    );
     let rho = read_f64(&out, "/profile/density");
     assert_eq!(rho.len(), 8);
     assert!(rho.iter().all(|r| (r - 3.0).abs() < 0.1), "{rho:?}");

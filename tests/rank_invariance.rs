@@ -117,40 +117,45 @@ fn every_term_is_byte_identical_on_1_2_3_ranks() {
     compare_ranks(EVERYTHING, "everything", &[1, 2, 3]);
 }
 
+/// Guards the comparisons above against a frozen or trivially identical state: over 50
+/// steps (t = 0.5) after 200 that relax the random start, the particles move as a thermal fluid's do, between the diffusive and
+/// the ballistic limit (MSD = 0.46 for an exponential velocity memory of time D / kBT with
+/// D = 0.3; at most 3 kBT t^2 = 0.75), and the final velocities are thermal.
 #[test]
-fn trajectories_do_move_and_depend_on_the_seed() {
-    // Guards the comparison above against a frozen or trivially identical state.
-    let dir = scratch("seed");
+fn trajectories_move_as_a_thermal_fluid() {
+    let dir = scratch("moves");
     let scene = write(&dir, "scene.toml", FLUID);
-    let a = dir.join("a.h5");
-    let b = dir.join("b.h5");
-    run_ok(
-        1,
-        &[
-            scene.to_str().unwrap(),
-            "--quiet",
-            "--steps",
-            "50",
-            "--output",
-            a.to_str().unwrap(),
-        ],
+    let mut frames = Vec::new();
+    for steps in ["200", "250"] {
+        let out = dir.join(format!("s{steps}.h5"));
+        let args = [scene.to_str().unwrap(), "--quiet", "--steps", steps];
+        run_ok(
+            1,
+            &[&args[..], &["--output", out.to_str().unwrap()]].concat(),
+        );
+        let (x, v, id) = final_state_bits(&out);
+        let f = |b: Vec<u64>| b.into_iter().map(f64::from_bits).collect::<Vec<_>>();
+        frames.push((f(x), f(v), id));
+    }
+    let (x0, (x1, v1)) = (&frames[0].0, (&frames[1].0, &frames[1].1));
+    assert_eq!(
+        frames[0].2, frames[1].2,
+        "the ids are not in the same order"
     );
-    run_ok(
-        1,
-        &[
-            scene.to_str().unwrap(),
-            "--quiet",
-            "--steps",
-            "50",
-            "--set",
-            "run.seed=2025",
-            "--output",
-            b.to_str().unwrap(),
-        ],
+    let l = [8.0, 7.0, 6.0];
+    let n = x0.len() / 3;
+    let mut msd = 0.0;
+    for (k, (a, b)) in x0.iter().zip(x1).enumerate() {
+        let d = b - a;
+        let d = d - l[k % 3] * (d / l[k % 3]).round();
+        msd += d * d / n as f64;
+    }
+    let kt = v1.iter().map(|u| u * u).sum::<f64>() / (3 * n) as f64;
+    assert!(0.25 < msd && msd < 0.75, "MSD after t = 0.5: {msd}");
+    assert!(
+        (kt - 1.0).abs() < 0.1,
+        "kBT from the final velocities: {kt}"
     );
-    let (xa, _, _) = final_state_bits(&a);
-    let (xb, _, _) = final_state_bits(&b);
-    assert_ne!(xa, xb);
 }
 
 #[test]
@@ -189,5 +194,10 @@ fn the_vector_kernels_change_no_bit() {
     // runs are scalar and the test still holds.
     let dir = scratch("scalar");
     let scene = write(&dir, "scene.toml", EVERYTHING);
-    assert_vector_and_scalar_agree(&dir, &scene, "300");
+    assert_vector_and_scalar_agree(
+        "rank_invariance::the_vector_kernels_change_no_bit",
+        &dir,
+        &scene,
+        "300",
+    );
 }

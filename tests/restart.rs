@@ -4,7 +4,8 @@
 
 mod common;
 use common::*;
-use std::process::{Command, Stdio};
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 const SCENE: &str = r#"
@@ -144,73 +145,168 @@ fn refuses_what_would_change_the_run(
     }
 }
 
-#[test]
-fn sigterm_writes_a_checkpoint_and_exits_cleanly() {
-    let dir = scratch("signal");
-    let scene = write(&dir, "scene.toml", SCENE);
-    let out = dir.join("sig.h5");
-    let ckpt = dir.join("sig.checkpoint.h5");
-    let mut child = Command::new(bin())
-        .args([
-            scene.to_str().unwrap(),
-            "--steps",
-            "100000000",
-            "--output",
-            out.to_str().unwrap(),
-        ])
-        .env("HDF5_USE_FILE_LOCKING", "FALSE")
+/// Starts `dpd-par ARGS` on `ranks`, waits for the run's first periodic checkpoint (so it
+/// is inside the step loop, whatever the machine's speed), sends `signal` (to mpirun, which
+/// forwards it to the ranks) and returns the output once the run stopped.
+fn interrupt(ranks: usize, args: &[&str], ckpt: &Path, signal: &str) -> Output {
+    let (mut c, session) = command(ranks, args, &[]);
+    let mut child = c
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(1500));
-    let pid = child.id().to_string();
-    assert!(Command::new("kill")
-        .args(["-TERM", &pid])
-        .status()
-        .unwrap()
-        .success());
     let t0 = Instant::now();
-    let status = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break s;
-        }
+    while !ckpt.exists() {
+        assert!(t0.elapsed() < Duration::from_secs(120), "no checkpoint");
         assert!(
-            t0.elapsed() < Duration::from_secs(30),
-            "did not stop after SIGTERM"
+            child.try_wait().unwrap().is_none(),
+            "ended before the signal"
         );
-        std::thread::sleep(Duration::from_millis(50));
-    };
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let pid = child.id().to_string();
+    let sent = Command::new("kill")
+        .args([&format!("-{signal}"), &pid])
+        .status();
+    assert!(sent.unwrap().success());
+    while child.try_wait().unwrap().is_none() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(180),
+            "did not stop after SIG{signal}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
     let o = child.wait_with_output().unwrap();
+    let _ = std::fs::remove_dir_all(session);
+    o
+}
+
+/// What an interrupted run must leave: the exit code the README documents (0 alone, 1 from
+/// OpenMPI's mpirun after it forwarded the signal), the message, `status = "interrupted"`
+/// in a readable output file, and a checkpoint of the step it stopped at.
+fn assert_interrupted(o: &Output, ranks: usize, out: &Path, ckpt: &Path) -> i64 {
+    let code = if ranks == 1 { 0 } else { 1 };
+    assert_eq!(o.status.code(), Some(code), "{}", stderr(o));
+    assert!(!stderr(o).contains("panicked"), "{}", stderr(o));
+    let f = dpd_par::output::h5::H5File::open_read(out).unwrap();
+    assert_eq!(
+        f.get_attr_str("/parameters", "status").unwrap(),
+        "interrupted"
+    );
+    assert!(!read_f64(out, "/particles/all/position/value").is_empty());
+    let step = dpd_par::output::h5::H5File::open_read(ckpt)
+        .unwrap()
+        .get_attr_i64("/checkpoint", "step")
+        .unwrap();
     assert!(
-        status.success(),
-        "exit {status:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
+        stdout(o).contains(&format!("interrupted at step {step}")),
+        "{}",
+        stdout(o)
     );
-    assert!(String::from_utf8_lossy(&o.stdout).contains("interrupted at step"));
-    assert!(ckpt.exists());
-    // The output is complete and readable, and the checkpoint restarts.
-    let x = read_f64(&out, "/particles/all/position/value");
-    assert!(!x.is_empty());
-    let more = dir.join("more.h5");
-    let step = {
-        let f = dpd_par::output::h5::H5File::open_read(&ckpt).unwrap();
-        f.get_attr_i64("/checkpoint", "step").unwrap()
-    };
-    let target = (step + 20).to_string();
-    run_ok(
-        1,
-        &[
-            scene.to_str().unwrap(),
-            "--quiet",
-            "--restart",
-            ckpt.to_str().unwrap(),
-            "--steps",
-            &target,
+    step
+}
+
+/// SIGTERM alone, SIGTERM and SIGINT through `mpirun -n 2`: the run stops at the step the
+/// signal reached, and its checkpoint, continued on another rank count, gives the bytes of
+/// an uninterrupted run.
+#[test]
+fn a_signal_stops_the_run_and_the_checkpoint_continues_bit_for_bit() {
+    let dir = scratch("signal");
+    let scene = write(&dir, "scene.toml", SCENE);
+    let scene = scene.to_str().unwrap();
+    for (ranks, signal, then) in [(1, "TERM", 2), (2, "TERM", 1), (2, "INT", 3)] {
+        let tag = format!("{ranks}-{signal}");
+        let out = dir.join(format!("sig{tag}.h5"));
+        let ckpt = dir.join(format!("sig{tag}.checkpoint.h5"));
+        let c = format!("output.checkpoint=\"{}\"", ckpt.display());
+        let args = [scene, "--steps", "100000000", "--set", &c, "--set"];
+        let rest = [
+            "output.checkpoint_every=100",
             "--output",
-            more.to_str().unwrap(),
-        ],
+            out.to_str().unwrap(),
+        ];
+        let o = interrupt(ranks, &[&args[..], &rest[..]].concat(), &ckpt, signal);
+        let step = assert_interrupted(&o, ranks, &out, &ckpt);
+        assert!(step >= 100, "stopped at {step}");
+        let end = (step + 150).to_string();
+        let (more, whole) = (
+            dir.join(format!("more{tag}.h5")),
+            dir.join(format!("whole{tag}.h5")),
+        );
+        let args = [scene, "--quiet", "--steps", &end, "--output"];
+        let restart = ["--restart", ckpt.to_str().unwrap()];
+        run_ok(
+            then,
+            &[&args[..], &[more.to_str().unwrap()], &restart[..]].concat(),
+        );
+        run_ok(1, &[&args[..], &[whole.to_str().unwrap()]].concat());
+        let (a, b) = (final_state_bits(&whole), final_state_bits(&more));
+        assert!(
+            a == b,
+            "{tag}: the continued run differs from the uninterrupted one"
+        );
+    }
+}
+
+/// A signal during a `--target-error` run: the continued run stops where the uninterrupted
+/// one does (the error estimates are in the checkpoint), with the same bytes.
+#[test]
+fn a_signal_during_a_target_error_run_continues_to_the_same_stop() {
+    let dir = scratch("signal-target");
+    // The fluid alone: the temperature is the one headline number.
+    let cut = SCENE.find("[[species]]").unwrap()..SCENE.find("[thermostat]").unwrap();
+    let text = SCENE
+        .replace(&SCENE[cut], "")
+        .replace("body_force = [0.001, 0, 0]\n", "");
+    let text = text.replace("[observe.msd]\nwindow = 1.0\norigins = 3\n", "");
+    let scene = write(&dir, "scene.toml", &text);
+    let scene = scene.to_str().unwrap();
+    let (out, ckpt) = (dir.join("sig.h5"), dir.join("sig.checkpoint.h5"));
+    let c = format!("output.checkpoint=\"{}\"", ckpt.display());
+    let target = ["--target-error", "0.003", "--steps", "1000000"];
+    let args = [scene, "--set", &c, "--set", "output.checkpoint_every=100"];
+    let o = interrupt(
+        2,
+        &[&args[..], &target[..], &["--output", out.to_str().unwrap()]].concat(),
+        &ckpt,
+        "INT",
     );
+    let step = assert_interrupted(&o, 2, &out, &ckpt);
+    let (more, whole) = (dir.join("more.h5"), dir.join("whole.h5"));
+    let restart = ["--restart", ckpt.to_str().unwrap(), "--output"];
+    let continued = run_ok(
+        2,
+        &[
+            &[scene][..],
+            &target[..],
+            &restart[..],
+            &[more.to_str().unwrap()],
+        ]
+        .concat(),
+    );
+    let uninterrupted = run_ok(
+        2,
+        &[
+            &[scene][..],
+            &target[..],
+            &["--output", whole.to_str().unwrap()],
+        ]
+        .concat(),
+    );
+    let stop = |text: &str| {
+        let s = text.split("target error 3e-3 reached at step ").nth(1);
+        s.and_then(|s| s.split(|c: char| !c.is_ascii_digit()).next())
+            .and_then(|s| s.parse::<i64>().ok())
+            .unwrap_or_else(|| panic!("no stop in {text}"))
+    };
+    let end = stop(&uninterrupted);
+    assert!(
+        step < end,
+        "the signal (step {step}) came after the target ({end})"
+    );
+    assert_eq!(stop(&continued), end);
+    assert!(final_state_bits(&whole) == final_state_bits(&more));
+    assert_eq!(result(&whole, "temperature"), result(&more, "temperature"));
 }
 
 /// A walled scene with a profile: the per-bin averagers behind the profile's error bars and

@@ -321,6 +321,7 @@ fn line_of(text: &str, e: &toml::de::Error) -> String {
 
 /// The scene, section by section, then the rules between sections.
 fn read_scene(r: &mut Reader) -> Result<Scene, InputError> {
+    r.tables(&sections::TABLES)?;
     let fluid = sections::fluid(r)?;
     let s = validate::Sections {
         box_length: sections::box_length(r)?,

@@ -67,20 +67,15 @@ impl<'a> Reader<'a> {
         }
     }
 
-    /// Looks up a dotted path (`a.b.c`, `a[2].b`), marking it and its parents as used.
+    /// Looks up a dotted path (`a.b.c`, `a[2].b`), marking it and its parents as used. A
+    /// parent that is not a table ends the walk: `walls = 1` has no `walls.boundary`.
     pub fn get(&mut self, path: &str) -> Option<&'a Value> {
         let mut cur: Option<&'a Value> = None;
-        let mut table: &'a toml::Table = self.root;
+        let mut table: Option<&'a toml::Table> = Some(self.root);
         let mut walked = String::new();
         for part in path.split('.') {
-            let (name, index) = match part.find('[') {
-                Some(p) => (
-                    &part[..p],
-                    part[p + 1..part.len() - 1].parse::<usize>().ok(),
-                ),
-                None => (part, None),
-            };
-            let v = table.get(name)?;
+            let (name, index) = split_index(part);
+            let v = table?.get(name)?;
             if !walked.is_empty() {
                 walked.push('.');
             }
@@ -94,11 +89,44 @@ impl<'a> Reader<'a> {
             };
             self.used.insert(walked.clone());
             cur = Some(v);
-            if let Value::Table(t) = v {
-                table = t;
-            }
+            table = v.as_table();
         }
         cur
+    }
+
+    /// The value at `path` as an error line shows it ("" when absent), without marking it.
+    pub fn shown(&self, path: &str) -> String {
+        let mut cur: Option<&Value> = None;
+        let mut table: Option<&toml::Table> = Some(self.root);
+        for part in path.split('.') {
+            let (name, index) = split_index(part);
+            let Some(mut v) = table.and_then(|t| t.get(name)) else {
+                return String::new();
+            };
+            if let Some(i) = index {
+                match v.as_array().and_then(|a| a.get(i)) {
+                    Some(x) => v = x,
+                    None => return String::new(),
+                }
+            }
+            cur = Some(v);
+            table = v.as_table();
+        }
+        cur.map(show).unwrap_or_default()
+    }
+
+    /// Each of `paths` that is given must be a table: `walls = 1` or `thermostat = "dpd"` is
+    /// an error, not an empty section.
+    pub fn tables(&mut self, paths: &[&str]) -> Result<(), InputError> {
+        for path in paths {
+            match self.get(path) {
+                Some(v) if !v.is_table() => {
+                    return Err(self.err(path, &show(v), format!("must be a table ([{path}])")))
+                }
+                _ => {}
+            }
+        }
+        Ok(())
     }
 
     pub fn has(&mut self, path: &str) -> bool {
@@ -201,8 +229,12 @@ impl<'a> Reader<'a> {
     pub fn array_len(&mut self, path: &str) -> Result<usize, InputError> {
         match self.get(path) {
             None => Ok(0),
-            Some(Value::Array(a)) => Ok(a.len()),
-            Some(v) => Err(self.err(path, &show(v), "must be an array of tables ([[...]])")),
+            Some(Value::Array(a)) if a.iter().all(Value::is_table) => Ok(a.len()),
+            Some(v) => Err(self.err(
+                path,
+                &show(v),
+                format!("must be an array of tables ([[{path}]])"),
+            )),
         }
     }
 
@@ -231,6 +263,17 @@ impl<'a> Reader<'a> {
             }
         }
         Ok(())
+    }
+}
+
+/// `name[i]` as `("name", Some(i))`, `name` as `("name", None)`.
+fn split_index(part: &str) -> (&str, Option<usize>) {
+    match part.find('[') {
+        Some(p) => (
+            &part[..p],
+            part[p + 1..part.len() - 1].parse::<usize>().ok(),
+        ),
+        None => (part, None),
     }
 }
 

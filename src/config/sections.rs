@@ -8,6 +8,22 @@ use super::{
     Thermostat, ThermostatKind, WallBoundary, Walls,
 };
 
+/// The sections that are tables (the arrays of tables are checked by `Reader::array_len`).
+pub const TABLES: [&str; 12] = [
+    "box",
+    "fluid",
+    "thermostat",
+    "forcing",
+    "run",
+    "output",
+    "observe",
+    "observe.msd",
+    "observe.rdf",
+    "observe.profile",
+    "reference",
+    "walls",
+];
+
 /// `[fluid]`: the free fluid (species 0) and the units it sets.
 pub struct FluidSection {
     pub rc: f64,
@@ -108,7 +124,7 @@ pub fn thermostat(r: &mut Reader) -> Result<Thermostat, InputError> {
         if r.has(key) {
             return Err(r.err(
                 key,
-                "",
+                &r.shown(key),
                 format!("does not apply to thermostat.kind = \"{}\"", kind.name()),
             ));
         }
@@ -162,7 +178,7 @@ pub fn forcing(r: &mut Reader) -> Result<Option<f64>, InputError> {
     if r.has("forcing.g") {
         return Err(r.err(
             "forcing.g",
-            "",
+            &r.shown("forcing.g"),
             "needs forcing.kind = \"reverse-poiseuille\"",
         ));
     }
@@ -198,10 +214,20 @@ pub fn output(r: &mut Reader) -> Result<Output, InputError> {
         Some(stem) => format!("{stem}.checkpoint.h5"),
         None => format!("{file}.checkpoint.h5"),
     };
+    let checkpoint = r.string("output.checkpoint", Some(&default_ckpt))?;
+    if checkpoint.is_empty() || checkpoint == file {
+        return Err(r.err(
+            "output.checkpoint",
+            &format!("{checkpoint:?}"),
+            format!(
+                "must be a path other than output.file = {file:?} (a checkpoint replaces its file)"
+            ),
+        ));
+    }
     Ok(Output {
         snapshot_every: r.u64("output.snapshot_every", Some(0))?,
         checkpoint_every: r.u64("output.checkpoint_every", Some(0))?,
-        checkpoint: r.string("output.checkpoint", Some(&default_ckpt))?,
+        checkpoint,
         progress_every: r.u64("output.progress_every", Some(0))?,
         file,
     })
@@ -344,7 +370,15 @@ pub fn reference(r: &mut Reader) -> Result<Option<FluidReference>, InputError> {
             None
         },
         velocity: if r.has("reference.velocity") {
-            Some(r.f64("reference.velocity", None)?)
+            let u = r.f64("reference.velocity", None)?;
+            if !u.is_finite() {
+                return Err(r.err(
+                    "reference.velocity",
+                    &u.to_string(),
+                    "must be a finite number",
+                ));
+            }
+            Some(u)
         } else {
             None
         },
@@ -398,7 +432,7 @@ pub fn walls(r: &mut Reader) -> Result<Option<Walls>, InputError> {
         if !controlled && r.has(key) {
             return Err(r.err(
                 key,
-                "",
+                &r.shown(key),
                 "applies to walls.boundary = \"fbc\" or \"ebc\" (the plain frozen layers have no controller)",
             ));
         }

@@ -131,7 +131,7 @@ fn periodic_reference(r: &Reader, f: FluidReference) -> Result<FluidReference, I
         None | Some(Correction::Hasimoto) => {}
         Some(_) => return Err(r.err(
             "reference.correction",
-            "",
+            &r.shown("reference.correction"),
             "the wall corrections (Eqs. 14, 15) need [walls]; a periodic box takes \"hasimoto\"",
         )),
     }
@@ -143,7 +143,7 @@ fn periodic_reference(r: &Reader, f: FluidReference) -> Result<FluidReference, I
         if given {
             return Err(r.err(
                 key,
-                "",
+                &r.shown(key),
                 "needs [walls] (in a periodic box U is the measured streaming velocity)",
             ));
         }
@@ -218,7 +218,11 @@ fn wall_reference(
         }
     }
     if f.velocity_err.is_some() && f.velocity.is_none() {
-        return Err(r.err("reference.velocity_err", "", "needs reference.velocity"));
+        return Err(r.err(
+            "reference.velocity_err",
+            &r.shown("reference.velocity_err"),
+            "needs reference.velocity",
+        ));
     }
     if !(height > 0.0 && height <= l[2] / 2.0) {
         return Err(r.err(
@@ -382,14 +386,14 @@ fn observe(
     if viscosity && profile.is_some_and(|(axis, _)| axis != 2) {
         return Err(r.err(
             "observe.profile.axis",
-            "",
+            &r.shown("observe.profile.axis"),
             "the viscosity fit needs the profile along z",
         ));
     }
     if walled && profile.is_some_and(|(axis, _)| axis != 2) {
         return Err(r.err(
             "observe.profile.axis",
-            "",
+            &r.shown("observe.profile.axis"),
             "with [walls] the profile is along z (the slip velocity comes from it)",
         ));
     }

@@ -625,14 +625,17 @@ impl Observer {
             *at += 1 + n;
             Ok(v)
         };
+        let average = |at: &mut usize| {
+            BlockAverager::from_state(&take(at)?).map_err(|e| format!("{}: {e}", bad()))
+        };
         self.samples = s.first().copied().ok_or_else(bad)? as u64;
-        self.profile_samples = s[1] as u64;
-        self.temperature = BlockAverager::from_state(&take(&mut at)?);
+        self.profile_samples = *s.get(1).ok_or_else(bad)? as u64;
+        self.temperature = average(&mut at)?;
         for k in 0..3 {
-            self.drag[k] = BlockAverager::from_state(&take(&mut at)?);
+            self.drag[k] = average(&mut at)?;
         }
         for k in 0..3 {
-            self.streaming[k] = BlockAverager::from_state(&take(&mut at)?);
+            self.streaming[k] = average(&mut at)?;
         }
         if self.spec.walls.is_some() {
             for a in self
@@ -641,10 +644,10 @@ impl Observer {
                 .flatten()
                 .chain(self.slip.iter_mut())
             {
-                *a = BlockAverager::from_state(&take(&mut at)?);
+                *a = average(&mut at)?;
             }
         }
-        self.amplitude = BlockAverager::from_state(&take(&mut at)?);
+        self.amplitude = average(&mut at)?;
         let prof = take(&mut at)?;
         if prof.len() != self.profile_sum.len() {
             return Err(bad());
@@ -657,7 +660,7 @@ impl Observer {
             r.restore(&take(&mut at)?)?;
         }
         for a in self.profile_bins.iter_mut().flat_map(BinAveragers::all_mut) {
-            *a = BlockAverager::from_state(&take(&mut at)?);
+            *a = average(&mut at)?;
         }
         if at != s.len() {
             return Err(bad());

@@ -159,8 +159,9 @@ impl MsdTracker {
     pub fn restore(&mut self, s: &[f64]) -> Result<(), String> {
         let n = self.mean_curve.len();
         let need = 2 + self.origins * (n + 1) + n + 1;
+        let bad = || "MSD state in the checkpoint does not match observe.msd".to_string();
         if s.len() < need || s[0] as usize != self.origins {
-            return Err("MSD state in the checkpoint does not match observe.msd".into());
+            return Err(bad());
         }
         self.n_curves = s[1] as u64;
         let mut at = 2;
@@ -176,7 +177,8 @@ impl MsdTracker {
         self.mean_curve.copy_from_slice(&s[at..at + n]);
         at += n;
         let nd = s[at] as usize;
-        self.d = BlockAverager::from_state(&s[at + 1..at + 1 + nd]);
+        let d = s.get(at + 1..at + 1 + nd).ok_or_else(bad)?;
+        self.d = BlockAverager::from_state(d).map_err(|e| format!("{}: {e}", bad()))?;
         Ok(())
     }
 }
@@ -188,4 +190,141 @@ fn unwrapped(bx: &SimBox, x: &[f64; 3], img: &[i32; 3]) -> [f64; 3] {
         x[1] + img[1] as f64 * bx.length[1],
         x[2] + img[2] as f64 * bx.length[2],
     ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::test_lcg as lcg;
+
+    /// Runs the tracker as the driver does (sums, record, then start the origins due) on
+    /// particles that `step` moves between samples; returns the tracker.
+    fn track(
+        bx: &SimBox,
+        p: &mut Particles,
+        mut tracker: MsdTracker,
+        samples: u64,
+        mut step: impl FnMut(&mut Particles),
+    ) -> MsdTracker {
+        let frozen = [false];
+        let mut sums = vec![0.0; tracker.n_sums()];
+        for k in 0..samples {
+            let at = tracker.first + k * tracker.every;
+            if k > 0 {
+                step(p);
+                for i in 0..p.n_local {
+                    bx.wrap(&mut p.x[i], &mut p.image[i]);
+                }
+            }
+            tracker.local_sums(p, bx, &frozen, &mut sums);
+            tracker.record(at, &sums, p.n_local as f64);
+            tracker.start_due(at, p, bx);
+        }
+        tracker
+    }
+
+    fn particles(n: usize, bx: &SimBox, stride: usize, rnd: &mut impl FnMut() -> f64) -> Particles {
+        let mut p = Particles::with_capacity(n, stride);
+        let l = bx.length;
+        for i in 0..n {
+            let x = [rnd() * l[0], rnd() * l[1], rnd() * l[2]];
+            let v = [rnd() - 0.5, 2.0 * rnd() - 1.0, rnd()].map(|c| 3.0 * c);
+            p.push_local(
+                i as u32,
+                0,
+                0,
+                x,
+                v,
+                v,
+                [0.0; 3],
+                [0; 3],
+                &vec![0.0; stride],
+            );
+        }
+        p
+    }
+
+    /// Straight lines at constant velocity through a small periodic box (many crossings):
+    /// MSD(t) = <v^2> t^2 on every lag, and the least-squares slope of t^2 over the fit's
+    /// evenly spaced times is 2 t_mean, so D = <v^2> t_mean / 3 exactly.
+    #[test]
+    fn ballistic_motion_gives_v2_t2() {
+        let bx = SimBox::new([3.0, 2.0, 2.5]);
+        let (dt, every, origins) = (0.01, 5, 3);
+        let tracker = MsdTracker::new(2.0, origins, 0.5, dt, every, 100);
+        let mut rnd = lcg(4);
+        let mut p = particles(50, &bx, 3 * origins, &mut rnd);
+        let v2 =
+            p.v.iter()
+                .map(|v| v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+                .sum::<f64>()
+                / 50.0;
+        let h = dt * every as f64;
+        let t = track(&bx, &mut p, tracker, 200, |p| {
+            for i in 0..p.n_local {
+                let v = p.v[i];
+                (0..3).for_each(|c| p.x[i][c] += v[c] * h);
+            }
+        });
+        assert!(p.image.iter().any(|m| m.iter().any(|&k| k.abs() > 2)));
+        // Windows of 40 samples, origins every 13: a window completes at each of
+        // 40, 53, 66, ... 196 after the first sample.
+        let windows = (0..origins as u64)
+            .map(|k| (199 - 13 * k) / 40)
+            .sum::<u64>();
+        assert_eq!((t.n_curves, t.d.count()), (windows, windows));
+        let (time, msd) = t.curve();
+        assert_eq!(msd.len(), 41);
+        for (s, m) in time.iter().zip(&msd) {
+            assert!(
+                (m - v2 * s * s).abs() <= 1e-12 * (1.0 + v2 * s * s),
+                "t = {s}: {m}"
+            );
+        }
+        let (from, to) = t.fit_window();
+        assert_eq!((from, to), (1.0, 2.0));
+        let want = v2 * 0.5 * (from + to) / 3.0;
+        assert!(
+            (t.d.mean() / want - 1.0).abs() < 1e-12,
+            "{} vs {want}",
+            t.d.mean()
+        );
+    }
+
+    /// Independent random steps of variance 2 D0 h per component: MSD(t) = 6 D0 t, and D
+    /// within its error bar of D0.
+    #[test]
+    fn a_random_walk_gives_its_diffusion_coefficient() {
+        let bx = SimBox::new([5.0, 5.0, 5.0]);
+        let (dt, every, origins, d0) = (0.01, 10, 4, 0.3);
+        let tracker = MsdTracker::new(1.0, origins, 0.5, dt, every, 0);
+        let mut rnd = lcg(11);
+        let n = 2000;
+        let mut p = particles(n, &bx, 3 * origins, &mut rnd);
+        // Uniform on [-a, a] has variance a^2 / 3.
+        let a = (6.0 * d0 * dt * every as f64).sqrt();
+        let t = track(&bx, &mut p, tracker, 1001, |p| {
+            for x in p.x.iter_mut() {
+                (0..3).for_each(|c| x[c] += a * (2.0 * rnd() - 1.0));
+            }
+        });
+        let e = t.d.estimate();
+        assert!(t.n_curves > 30);
+        assert!(e.stderr > 0.0 && e.stderr < 0.01 * d0, "{e:?}");
+        assert!(
+            (e.mean - d0).abs() < 4.0 * e.stderr,
+            "D = {e:?} against {d0}"
+        );
+        let (time, msd) = t.curve();
+        for (s, m) in time.iter().zip(&msd).skip(1) {
+            let want = 6.0 * d0 * s;
+            assert!((m / want - 1.0).abs() < 0.03, "t = {s}: {m} against {want}");
+        }
+        // The state round-trips, and a cut one is refused.
+        let s = t.to_state();
+        let mut back = MsdTracker::new(1.0, origins, 0.5, dt, every, 0);
+        back.restore(&s).unwrap();
+        assert_eq!(back.to_state(), s);
+        assert!(back.restore(&s[..s.len() - 1]).is_err());
+    }
 }

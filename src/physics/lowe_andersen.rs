@@ -919,7 +919,8 @@ mod tests {
     /// minimum image's bits, forces summing to zero exactly, momentum exact to round-off.
     #[test]
     fn vector_pair_search_and_forces_equal_scalar_with_frozen_entries() {
-        if !pair_simd::available() {
+        let test = "lowe_andersen::vector_pair_search_and_forces_equal_scalar";
+        if !crate::cpu::avx512_test(test) {
             return;
         }
         let bx = SimBox::new([6.0, 6.0, 7.0]);
@@ -1036,8 +1037,11 @@ mod tests {
             }
         }
         // Fixed-point forces: zero in total (Newton's third law holds exactly).
-        let sum = w.acc.iter().fold(0i64, |s, q| s + q[0] + q[1] + q[2]);
-        assert_eq!(sum, 0);
+        for c in 0..3 {
+            let sum: i64 = w.acc.iter().map(|q| q[c]).sum();
+            assert_eq!(sum, 0, "force component {c}");
+        }
+        assert!(w.acc.iter().filter(|q| q[0] != 0).count() > n / 2);
 
         let la = LoweAndersen::new(1.0, 1.0, 7);
         la.draw(&mut w, 3);
@@ -1054,9 +1058,13 @@ mod tests {
         }
         // Gamma dt = 1 accepts every pair.
         assert_eq!(total as usize, within.len());
-        let before: f64 = v.iter().map(|q| q[0] + q[1] + q[2]).sum();
-        let after: f64 = vel.iter().map(|q| q[0] + q[1] + q[2]).sum();
-        assert!((before - after).abs() < 1e-12, "{before} vs {after}");
+        for c in 0..3 {
+            let before: f64 = v.iter().map(|q| q[c]).sum();
+            let after: f64 = vel.iter().map(|q| q[c]).sum();
+            assert!((before - after).abs() < 1e-12, "p_{c}: {before} vs {after}");
+        }
+        let changed = v.iter().zip(&vel).filter(|(a, b)| a != b).count();
+        assert!(changed > n / 2, "{changed} velocities changed");
     }
 
     /// A free particle next to a frozen one, exchanged every step: its velocity component

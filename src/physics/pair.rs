@@ -256,13 +256,23 @@ mod tests {
         let at_rest = eval(&d, &dr, &[0.0; 3]);
         // lo moving away from hi along +e: the dissipative force pulls it back.
         let leaving = eval(&d, &dr, &[1.0, 0.0, 0.0]);
+        // At rest only the conservative part: a w / r = 25 (0.5) / 0.5.
+        assert!((at_rest - 25.0).abs() < 1e-12, "{at_rest}");
         assert!(leaving < at_rest);
-        assert!((at_rest - (at_rest - leaving) - leaving).abs() < 1e-12);
         assert!(((at_rest - leaving) * 0.5 - 4.5 * 0.25).abs() < 1e-12);
     }
 
     #[test]
     fn batch_equals_scalar_bit_for_bit() {
+        let v = crate::cpu::vector();
+        let what = if v.avx512 {
+            "AVX-512F formula loop and Philox noise against scalar"
+        } else if v.avx2 {
+            "AVX2 Philox noise against scalar (the formula loop's AVX-512F path: skipped, no AVX-512F)"
+        } else {
+            "skipped: scalar only (the batch is the scalar loop)"
+        };
+        crate::cpu::report_test_path("pair::batch_equals_scalar_bit_for_bit", what);
         for gaussian in [false, true] {
             let d = Dpd {
                 inv_rc: 1.0,

@@ -750,7 +750,7 @@ mod tests {
 
     #[test]
     fn vector_stage_a_equals_scalar() {
-        if !pair_simd::available() {
+        if !crate::cpu::avx512_test("pair_loop::vector_stage_a_equals_scalar") {
             return;
         }
         let l = [6.0, 5.0, 7.0];
@@ -798,7 +798,7 @@ mod tests {
 
     #[test]
     fn vector_fixed_point_equals_scalar_and_stops_before_overflow() {
-        if !pair_simd::available() {
+        if !crate::cpu::avx512_test("pair_loop::vector_fixed_point_equals_scalar") {
             return;
         }
         let mut r = lcg(9);

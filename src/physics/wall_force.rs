@@ -583,8 +583,13 @@ mod tests {
     #[test]
     fn a_runaway_controller_is_reported() {
         let mut b = shear(1.0, 0.0);
+        // Uniform half-space of n = 3, a = 25: F(0) = pi n a rc / 12 = 19.635, so the bound
+        // is 2 F(0) + 10 = 49.27.
         let limit = b.limit();
-        assert!((limit - (2.0 * b.spec.normal.at(0.0) + 10.0)).abs() < 1e-12);
+        assert!(
+            (limit - (std::f64::consts::PI * 75.0 / 6.0 + 10.0)).abs() < 1e-3,
+            "{limit}"
+        );
         // Slip 0.35 at the upper wall (the test above): F_s grows by 0.35 an update.
         let p = slipping_at_the_upper_wall();
         b.spec.shear.as_mut().unwrap().force[1][0] = limit - 0.3;

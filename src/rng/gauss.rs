@@ -251,8 +251,12 @@ mod tests {
         }
         let mut g = vec![0.0; words.len()];
         box_muller_batch(&words, &mut g);
-        for (w, g) in words.iter().zip(&g) {
-            assert_eq!(g.to_bits(), box_muller(w[0], w[1]).to_bits(), "{w:?}");
+        // Box-Muller has an AVX-512F kernel only; elsewhere the batch is the scalar loop.
+        let test = "rng::gauss::vector_box_muller_is_the_scalar_one";
+        if crate::cpu::avx512_test(test) {
+            for (w, g) in words.iter().zip(&g) {
+                assert_eq!(g.to_bits(), box_muller(w[0], w[1]).to_bits(), "{w:?}");
+            }
         }
         let mean = g.iter().sum::<f64>() / g.len() as f64;
         let var = g.iter().map(|x| x * x).sum::<f64>() / g.len() as f64;

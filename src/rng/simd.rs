@@ -239,15 +239,23 @@ mod tests {
             .map(|k| k.wrapping_mul(2_654_435_761))
             .collect();
         let hi: Vec<u32> = lo.iter().map(|&a| a ^ 0xdead_beef).collect();
-        let best = detect();
+        let v = crate::cpu::vector();
         let mut levels = vec![Level::Scalar];
-        if best != Level::Scalar {
+        if v.avx2 {
             levels.push(Level::Avx2);
         }
-        if best == Level::Avx512 {
+        if v.avx512 {
             levels.push(Level::Avx512);
         }
-        for level in levels {
+        let mut what = format!("{levels:?} against scalar");
+        if !v.avx512 {
+            what += &format!(
+                " (AVX-512F: skipped, best here {})",
+                crate::cpu::host_best()
+            );
+        }
+        crate::cpu::report_test_path("rng::simd::vector_levels_match_scalar", &what);
+        for &level in &levels {
             let mut seen = 0;
             let done = philox_prefix(level, key, 0x5678_9abc, 0xffff_0003, &lo, &hi, |k, w| {
                 assert_eq!(
@@ -261,6 +269,18 @@ mod tests {
             assert_eq!(done, seen);
             if level != Level::Scalar {
                 assert!(done > n - 8, "{level:?} covered only {done} of {n}");
+            }
+            // The uniform deviates of the DPD noise, mapped in the vector registers on
+            // AVX-512F.
+            let mut out = vec![f64::NAN; n];
+            let done = symmetric_prefix(level, key, [7, 9], &lo, &hi, 1.5, &mut out);
+            for k in 0..done {
+                let w = philox4x32_10([lo[k], hi[k], 7, 9], key);
+                let want = 1.5 * super::super::u32_to_symmetric(w[0]);
+                assert_eq!(out[k].to_bits(), want.to_bits(), "{level:?}, k = {k}");
+            }
+            if level != Level::Scalar {
+                assert!(done > n - 8, "{level:?} mapped only {done} of {n}");
             }
         }
     }

@@ -129,9 +129,11 @@ pub fn load(t: &dyn Transport, o: &Options) -> Result<Loaded, Failure> {
         .restart
         .as_deref()
         .filter(|_| !o.check)
-        .map(|path| checkpoint::read(Path::new(path)))
-        .transpose()
-        .map_err(Failure::Input)?;
+        .map(|path| {
+            checkpoint::read(Path::new(path))
+                .map_err(|e| Failure::Input(format!("{}: --restart: {e}", o.scene)))
+        })
+        .transpose()?;
     let resolved = scene.to_toml();
     if let (Some(r), Some(path)) = (&restart, &o.restart) {
         // Every rank read the same checkpoint: the same verdict everywhere.

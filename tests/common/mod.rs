@@ -40,6 +40,15 @@ pub fn run(n: usize, args: &[&str]) -> Output {
 
 /// [`run`] with extra environment variables (mpirun passes the environment on).
 pub fn run_env(n: usize, args: &[&str], env: &[(&str, &str)]) -> Output {
+    let (mut c, session) = command(n, args, env);
+    let out = c.output().expect("cannot start dpd-par");
+    let _ = std::fs::remove_dir_all(&session);
+    out
+}
+
+/// The command that runs `dpd-par ARGS` on `n` ranks, and the OpenMPI session directory
+/// to remove after it.
+pub fn command(n: usize, args: &[&str], env: &[(&str, &str)]) -> (Command, PathBuf) {
     let mut c = if n == 1 {
         Command::new(bin())
     } else {
@@ -65,9 +74,7 @@ pub fn run_env(n: usize, args: &[&str], env: &[(&str, &str)]) -> Output {
     c.env("OMPI_MCA_orte_tmpdir_base", &session);
     c.envs(env.iter().copied());
     c.args(args);
-    let out = c.output().expect("cannot start dpd-par");
-    let _ = std::fs::remove_dir_all(&session);
-    out
+    (c, session)
 }
 
 pub fn stderr(o: &Output) -> String {
@@ -199,8 +206,11 @@ fn scene_run(n: usize, dir: &Path, name: &str, text: &str, quiet: bool) -> (Path
 }
 
 /// Runs a scene with the vector kernels on 1 rank, then with `DPD_PAR_SCALAR` on 1 and on
-/// 2 ranks, and asserts that the three final states are equal.
-pub fn assert_vector_and_scalar_agree(dir: &Path, scene: &Path, steps: &str) {
+/// 2 ranks, and asserts that the three final states are equal and that each run reported
+/// the kernels it used (the host's best unit, then none).
+pub fn assert_vector_and_scalar_agree(test: &str, dir: &Path, scene: &Path, steps: &str) {
+    let best = dpd_par::cpu::host_best();
+    dpd_par::cpu::report_test_path(test, &format!("{best} (the whole run) against scalar"));
     let mut states = Vec::new();
     for (tag, ranks, env) in [
         ("vector", 1, &[][..]),
@@ -218,11 +228,11 @@ pub fn assert_vector_and_scalar_agree(dir: &Path, scene: &Path, steps: &str) {
         let o = run_env(ranks, &args, env);
         assert!(o.status.success(), "{tag}: {}", stderr(&o));
         let want = if env.is_empty() {
-            ""
+            format!("vector kernels: {best}\n")
         } else {
-            "vector kernels: none"
+            "vector kernels: none (DPD_PAR_SCALAR is set)\n".to_string()
         };
-        assert!(stdout(&o).contains(want), "{tag}: {}", stdout(&o));
+        assert!(stdout(&o).contains(&want), "{tag}: {}", stdout(&o));
         states.push(final_state_bits(&out));
     }
     assert!(
