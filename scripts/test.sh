@@ -105,6 +105,13 @@ short "table4.sh --quick" bash -c '
     [ "$(grep -c "^| [EF]BC |" "$1/table4.txt")" = 4 ]
     [ "$(wc -l < "$1/table4/table4.csv")" = 5 ]
 ' _ "$scripts_dir"
+# The stability map's pipeline: two dt ladders, the second stops as unstable.
+short "stability.sh --quick" bash -c '
+    set -e
+    env OUT="$1/stability" NO_PLOTS=1 bash scripts/stability.sh --quick > "$1/stability.txt"
+    grep -q "^| 25 | 1 | 0.65 | " "$1/stability.txt"
+    grep -Eq "^\| 1000 \| 1 \| 0.65 \| .*stopped at step [0-9]+" "$1/stability.txt"
+' _ "$scripts_dir"
 # A walled channel and a Couette flow, small and short: the walls analysis fits their
 # profiles with the per-bin error bars and prints a finite mu for each.
 short "walls analysis" bash -c '

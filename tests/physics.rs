@@ -186,3 +186,102 @@ streaming_velocity = true
     // The model sets U's error, so it counts as trusted although blocking saw no plateau.
     assert!(plateau(&out, "streaming_velocity"));
 }
+
+/// A run whose temperature departs from kT by more than 2 % and 3 standard errors says so
+/// at the end and in /parameters, naming dt against a; fluid 6 at dt = 0.01 does not.
+#[test]
+fn a_biased_temperature_is_warned_and_a_good_one_is_not() {
+    let dir = scratch("warning");
+    let small = FLUID6
+        .replace("length = [8, 8, 8]", "length = [6, 6, 6]")
+        .replace("steps = 8000", "steps = 3000");
+    let scene = write(&dir, "s.toml", &small);
+    for (a, warned) in [("1000", true), ("25", false)] {
+        let out = dir.join(format!("a{a}.h5"));
+        let set = format!("fluid.a={a}");
+        let args = [
+            scene.to_str().unwrap(),
+            "--quiet",
+            "--set",
+            &set,
+            "--output",
+        ];
+        let o = run(1, &[&args[..], &[out.to_str().unwrap()]].concat());
+        assert!(o.status.success(), "{}", stderr(&o));
+        let f = dpd_par::output::h5::H5File::open_read(&out).unwrap();
+        let attr = f.get_attr_str("/parameters", "temperature_warning");
+        let (t, err) = result(&out, "temperature");
+        if warned {
+            let line = stderr(&o);
+            assert!(line.starts_with("warning: <kBT> = "), "{line}");
+            for words in [
+                "more than 2 % and 3 standard errors",
+                "is long for a = 1000",
+            ] {
+                assert!(line.contains(words), "{line}");
+            }
+            assert_eq!(attr.unwrap(), line.trim_end());
+            assert!(
+                (t - 1.0).abs() > 0.02 && (t - 1.0).abs() > 3.0 * err,
+                "{t} +- {err}"
+            );
+        } else {
+            assert!(!stderr(&o).contains("warning"), "{}", stderr(&o));
+            assert!(attr.is_err(), "{attr:?}");
+            assert!((t - 1.0).abs() < 0.02, "{t} +- {err}");
+        }
+    }
+}
+
+/// Extreme starts: placed particles 1e-6 apart run (the conservative force is bounded by a),
+/// two at one point are an input error, and a random start at a = 1000 (its first
+/// temperature near 60 kT) runs with the relaxation it needs stated and finite results.
+#[test]
+fn extreme_starts_run_or_stop_with_a_clear_message() {
+    let dir = scratch("extreme");
+    let small = FLUID6
+        .replace("length = [8, 8, 8]", "length = [6, 6, 6]")
+        .replace("steps = 8000", "steps = 1400")
+        .replace("equilibrate = 1000", "equilibrate = 400");
+    let pair = |z: &str| {
+        format!("{small}[[species]]\nname = \"b\"\n[[particles]]\nspecies = \"b\"\nposition = [1.0, 1.0, 1.0]\n[[particles]]\nspecies = \"b\"\nposition = [1.0, 1.0, {z}]\n")
+    };
+    let close = write(&dir, "close.toml", &pair("1.000001"));
+    let out = dir.join("close.h5");
+    run_ok(
+        1,
+        &[
+            close.to_str().unwrap(),
+            "--quiet",
+            "--output",
+            out.to_str().unwrap(),
+        ],
+    );
+    let (t, _) = result(&out, "temperature");
+    assert!((t - 1.0).abs() < 0.05, "{t}");
+    let same = write(&dir, "same.toml", &pair("1.0"));
+    let words = [
+        "'particles[1].position'",
+        "[1.0, 1.0, 1.0]",
+        "particles[0]'s position",
+    ];
+    for ranks in [1, 2] {
+        expect_input_error(
+            ranks,
+            &[same.to_str().unwrap(), "--output", out.to_str().unwrap()],
+            &words,
+        );
+    }
+    let hot = write(&dir, "hot.toml", &small.replace("a = 25.0", "a = 1000.0"));
+    let out = dir.join("hot.h5");
+    let text = run_ok(
+        1,
+        &[hot.to_str().unwrap(), "--output", out.to_str().unwrap()],
+    );
+    assert!(
+        text.contains("note: the random start's heat: at a = 1000"),
+        "{text}"
+    );
+    let (t, err) = result(&out, "temperature");
+    assert!(t.is_finite() && err.is_finite() && t > 0.5, "{t} +- {err}");
+}

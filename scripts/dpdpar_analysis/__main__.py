@@ -2,7 +2,7 @@
 import argparse
 import sys
 
-from . import fig2, h5run, la_stability, table2, table4, validate, walls
+from . import fig2, h5run, la_stability, stability, table2, table4, validate, walls
 
 
 def fluid_list(text):
@@ -84,6 +84,20 @@ def main(argv=None):
     s.add_argument("--out", required=True)
     s.add_argument("--ranks", default="2")
     s.set_defaults(run=la_stability.table)
+
+    s = sub.add_parser("stability-ok", help="exit 0 when a stability run finished near kT")
+    s.add_argument("file")
+    s.set_defaults(run=stability.ok)
+    s = sub.add_parser("stability-table", help="OUT/stability.md and .csv from the runs")
+    s.add_argument("--out", required=True)
+    s.add_argument("--dts", required=True)
+    s.add_argument("--combos", required=True)
+    s.add_argument("--wall", default="?")
+    s.add_argument("--t-run", default="200")
+    s.set_defaults(run=stability.table)
+    s = sub.add_parser("stability-plot", help="OUT/stability.png from OUT/stability.csv")
+    s.add_argument("--out", required=True)
+    s.set_defaults(run=stability.plot)
 
     args = p.parse_args(argv)
     try:

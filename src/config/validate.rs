@@ -281,7 +281,16 @@ fn place(
 ) -> Result<(Vec<Placed>, Vec<String>), InputError> {
     let mut bodies: Vec<String> = Vec::new();
     let mut placed = Vec::with_capacity(entries.len());
+    // Two particles at one point have no line of centres: the pair force has no direction.
+    let mut seen = std::collections::HashMap::new();
     for (i, e) in entries.iter().enumerate() {
+        if let Some(j) = seen.insert(e.position.map(|c| (c + 0.0).to_bits()), i) {
+            return Err(r.err(
+                &format!("particles[{i}].position"),
+                &format!("{:?}", e.position),
+                format!("is particles[{j}]'s position: two particles cannot share a point"),
+            ));
+        }
         let p = format!("particles[{i}]");
         let s = species
             .iter()

@@ -41,7 +41,16 @@ pub fn finish(
     );
     state::write_snapshot(t, &mut sim).map_err(Failure::Io)?;
     let heads = sim.observer.headlines();
+    let warning = heads
+        .iter()
+        .find(|(name, _)| *name == "temperature")
+        .and_then(|(_, t)| super::advice::temperature_warning(&sim.scene, t));
     if let Some(out) = &sim.out {
+        if let Some(w) = &warning {
+            let f = &out.file;
+            f.set_attr_str("/parameters", "temperature_warning", w)
+                .map_err(Failure::Io)?;
+        }
         let facts = RunFacts {
             wall,
             rate,
@@ -49,6 +58,10 @@ pub fn finish(
             stopped,
         };
         write_results(out, &sim, &heads, &sections, &facts).map_err(Failure::Io)?;
+    }
+    // Printed even with --quiet: a biased run should not pass unseen.
+    if let (Some(w), true) = (&warning, t.rank() == 0) {
+        eprintln!("{w}");
     }
     if let (Some(rel), true) = (sim.target, t.rank() == 0) {
         println!("{}", target_line(&sim, rel, stopped));

@@ -3,6 +3,7 @@
 //! (`sim.rs`), the status all ranks agree on ([`status`]), the schedule of sampling, output,
 //! checkpoints and the target error ([`schedule`]) } -> finish ([`finish`]).
 
+mod advice;
 mod finish;
 mod observers;
 mod report;
