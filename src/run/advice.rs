@@ -32,24 +32,26 @@ const RELATIVE: f64 = 0.02;
 const SIGMAS: f64 = 3.0;
 
 /// The warning for the measured `<kBT>` of the free particles (peculiar where the scene
-/// drives a flow), or None when it is within 2 % or 3 standard errors of kT, when its error
-/// is unknown, or without a thermostat (NVE has no set temperature).
+/// drives a flow), or None when it is within 2 % or 3 standard errors of kT (a hot run
+/// whose sampling began before the random start relaxed needs only the 2 %), when its
+/// error is unknown, or without a thermostat (NVE has no set temperature).
 pub fn temperature_warning(scene: &Scene, t: &Estimate) -> Option<String> {
     let kt = scene.kt;
     let dev = t.mean / kt - 1.0;
+    let a = scene.species.iter().map(|s| s.a).fold(0.0, f64::max);
+    // Samples taken while the random start still relaxes drift, so their error is large:
+    // a hot run that started sampling too early is warned without the 3 errors.
+    let early = start_note(scene, a).filter(|_| dev > 0.0);
+    let significant = (t.mean - kt).abs() > SIGMAS * t.stderr || early.is_some();
     if scene.thermostat.kind == ThermostatKind::None
         || !t.stderr.is_finite()
         || dev.abs() <= RELATIVE
-        || (t.mean - kt).abs() <= SIGMAS * t.stderr
+        || !significant
     {
         return None;
     }
-    let mut causes = Vec::new();
+    let mut causes: Vec<String> = early.into_iter().collect();
     let dt = scene.run.dt;
-    let a = scene.species.iter().map(|s| s.a).fold(0.0, f64::max);
-    if dev > 0.0 {
-        causes.extend(start_note(scene, a));
-    }
     if scene.thermostat.kind == ThermostatKind::LoweAndersen {
         causes.push(format!(
             "Lowe-Andersen at Gamma dt = {:.3}: its temperature error grows with Gamma dt (docs/results/la-stability.md)",
@@ -63,11 +65,16 @@ pub fn temperature_warning(scene: &Scene, t: &Estimate) -> Option<String> {
         );
     }
     Some(format!(
-        "warning: <kBT> = {:.4} +- {:.4} departs from kT = {kt} by {:+.1} % (more than {} % and {SIGMAS} standard errors); likely cause: {}",
+        "warning: <kBT> = {:.4} +- {:.4} departs from kT = {kt} by {:+.1} % (more than {} %{}); likely cause: {}",
         t.mean,
         t.stderr,
         100.0 * dev,
         100.0 * RELATIVE,
+        if significant && (t.mean - kt).abs() > SIGMAS * t.stderr {
+            format!(" and {SIGMAS} standard errors")
+        } else {
+            String::new()
+        },
         causes.join("; or ")
     ))
 }
@@ -79,15 +86,16 @@ pub fn start_relaxation(a: f64) -> f64 {
     (2.5 * (a / 10.0).ln()).max(0.0)
 }
 
-/// When run.equilibrate is shorter than the random start's relaxation: what that does.
+/// When run.equilibrate is shorter than the random start's relaxation, for a >= 100 (where
+/// it was measured, and the start heats the fluid to 7 kT and more): what that does.
 pub fn start_note(scene: &Scene, a: f64) -> Option<String> {
     let (relax, settle) = (
         start_relaxation(a),
         scene.run.equilibrate as f64 * scene.run.dt,
     );
-    (settle < relax).then(|| {
+    (a >= 100.0 && settle < relax).then(|| {
         format!(
-            "the random start's heat: at a = {a} it takes about {relax:.1} time units to relax to within 2 % of kT, and run.equilibrate = {} steps is {settle} (lengthen it)",
+            "the random start's heat: at a = {a} it takes about {relax:.1} time units to relax to within 2 % of kT, and run.equilibrate = {} steps is {settle} time units (lengthen it)",
             scene.run.equilibrate
         )
     })
