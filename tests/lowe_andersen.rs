@@ -125,7 +125,8 @@ momentum = true
 
 #[test]
 fn temperature_holds_at_gamma_dt_one_and_momentum_is_exact() {
-    let out = run_scene(2, &scratch("la-temp"), "t", PURE);
+    let dir = scratch("la-temp");
+    let out = run_scene(2, &dir, "t", PURE);
     let (t, err) = result(&out, "temperature");
     assert!(err > 0.0 && err < 0.003, "stderr {err}");
     assert!(

@@ -27,7 +27,8 @@ momentum = true
 
 #[test]
 fn fluid6_temperature_is_within_one_percent_and_momentum_is_conserved() {
-    let out = run_scene(2, &scratch("fluid6"), "f6", FLUID6);
+    let dir = scratch("fluid6");
+    let out = run_scene(2, &dir, "f6", FLUID6);
     let (t, err) = result(&out, "temperature");
     assert!(err > 0.0 && err < 0.003, "stderr {err}");
     assert!((t - 1.0).abs() < 0.01, "<kBT> = {t} +- {err}");

@@ -306,7 +306,13 @@ fn a_signal_during_a_target_error_run_continues_to_the_same_stop() {
     );
     assert_eq!(stop(&continued), end);
     assert!(final_state_bits(&whole) == final_state_bits(&more));
-    assert_eq!(result(&whole, "temperature"), result(&more, "temperature"));
+    // The observables are f64 sums in the particles' storage order, which a restart
+    // changes: equal to round-off, not to the bit.
+    let ((a, ea), (b, eb)) = (result(&whole, "temperature"), result(&more, "temperature"));
+    assert!(
+        (a - b).abs() < 1e-12 && (ea - eb).abs() < 1e-12 * ea,
+        "{a} +- {ea} vs {b} +- {eb}"
+    );
 }
 
 /// A walled scene with a profile: the per-bin averagers behind the profile's error bars and

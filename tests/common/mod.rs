@@ -10,12 +10,36 @@ pub fn bin() -> &'static str {
     env!("CARGO_BIN_EXE_dpd-par")
 }
 
-/// A fresh scratch directory per test.
-pub fn scratch(name: &str) -> PathBuf {
+/// A fresh scratch directory per test, removed when the test passes (kept when it fails,
+/// to look at).
+pub fn scratch(name: &str) -> Scratch {
     let d = std::env::temp_dir().join(format!("dpd-par-test-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
-    d
+    Scratch(d)
+}
+
+pub struct Scratch(PathBuf);
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<Path> for Scratch {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
 }
 
 pub fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
