@@ -38,10 +38,10 @@ const SIGMAS: f64 = 3.0;
 pub fn temperature_warning(scene: &Scene, t: &Estimate) -> Option<String> {
     let kt = scene.kt;
     let dev = t.mean / kt - 1.0;
-    let a = scene.species.iter().map(|s| s.a).fold(0.0, f64::max);
+    let a = largest_a(scene);
     // Samples taken while the random start still relaxes drift, so their error is large:
     // a hot run that started sampling too early is warned without the 3 errors.
-    let early = start_note(scene, a).filter(|_| dev > 0.0);
+    let early = start_note(scene).filter(|_| dev > 0.0);
     let significant = (t.mean - kt).abs() > SIGMAS * t.stderr || early.is_some();
     if scene.thermostat.kind == ThermostatKind::None
         || !t.stderr.is_finite()
@@ -88,7 +88,8 @@ pub fn start_relaxation(a: f64) -> f64 {
 
 /// When run.equilibrate is shorter than the random start's relaxation, for a >= 100 (where
 /// it was measured, and the start heats the fluid to 7 kT and more): what that does.
-pub fn start_note(scene: &Scene, a: f64) -> Option<String> {
+pub fn start_note(scene: &Scene) -> Option<String> {
+    let a = largest_a(scene);
     let (relax, settle) = (
         start_relaxation(a),
         scene.run.equilibrate as f64 * scene.run.dt,
@@ -134,6 +135,11 @@ fn dt_against_a(dt: f64, a: f64, k: f64, lambda: f64) -> String {
         "dt = {dt} is long for a = {a} (k = {k}, lambda = {lambda}): the stability map keeps <kBT> {one}within 3 % up to dt = {} for a = {}, k = {k_row}, lambda = {l_row}{beyond} (docs/results/stability.md)",
         row.4, row.0
     )
+}
+
+/// The largest conservative coefficient: a_ij = sqrt(a_i a_j) is at most it.
+fn largest_a(scene: &Scene) -> f64 {
+    scene.species.iter().map(|s| s.a).fold(0.0, f64::max)
 }
 
 /// Whether the scene drives a flow: a body force, reverse-Poiseuille forcing or a moving wall.

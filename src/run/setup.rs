@@ -90,8 +90,7 @@ impl Sim {
                 &counts,
                 self.start_step,
             );
-            let a = self.scene.species.iter().map(|s| s.a).fold(0.0, f64::max);
-            if let (0, Some(note)) = (self.start_step, super::advice::start_note(&self.scene, a)) {
+            if let (0, Some(note)) = (self.start_step, super::advice::start_note(&self.scene)) {
                 println!("  note: {note}");
             }
         }
