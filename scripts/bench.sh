@@ -141,3 +141,19 @@ for scene in bench bench-la; do
         exit 1
     fi
 done
+# What a user pays for the whole process: 1000 steps of the bench alone (no mpirun) and on 2
+# ranks, the process's wall time against its loop, start-up and finish (the last two are
+# printed by the run itself; the rest is the process's and MPI's own start and exit).
+for n in 1 2; do
+    launch=(target/release/dpd-par)
+    [ "$n" = 1 ] || launch=(mpirun -n "$n" target/release/dpd-par)
+    w0="$(date +%s.%N)"
+    "${launch[@]}" inputs/bench.toml --steps 1000 --output "$tmp/whole$n.h5" 2>/dev/null > "$tmp/whole.out"
+    w1="$(date +%s.%N)"
+    loop="$(grep '^performance:' "$tmp/whole.out" | sed -E 's/.* steps in ([0-9.]+) s.*/\1/')"
+    up="$(grep '^start-up' "$tmp/whole.out" | sed -E 's/^start-up ([0-9.]+) s.*/\1/')"
+    fin="$(grep '^start-up' "$tmp/whole.out" | sed -E 's/.* finish ([0-9.]+) s.*/\1/')"
+    awk -v n="$n" -v w="$(awk -v a="$w0" -v b="$w1" 'BEGIN { print b - a }')" -v l="$loop" -v u="$up" -v f="$fin" 'BEGIN {
+        printf "bench, 1000 steps, %d rank(s)%s: whole process %.2f s = loop %.2f s + start-up %.2f s + finish %.2f s + process and MPI start and exit %.2f s; all but the loop %.1f %% of it (goal < 5 %%)\n",
+            n, n == 1 ? " without mpirun" : " under mpirun", w, l, u, f, w - l - u - f, 100 * (w - l) / l }'
+done

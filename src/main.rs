@@ -3,7 +3,9 @@
 //! 3 unstable run, 4 I/O failure mid-run.
 
 use clap::Parser;
+use dpd_par::comm::local::LocalTransport;
 use dpd_par::comm::mpi_transport::MpiTransport;
+use dpd_par::comm::Transport;
 use dpd_par::run::{run, Options};
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
@@ -35,7 +37,7 @@ struct Cli {
     /// Stop once every headline number has this relative standard error (e.g. 0.01).
     #[arg(long, value_name = "REL", allow_hyphen_values = true)]
     target_error: Option<String>,
-    /// Print nothing but errors.
+    /// Print nothing but errors and warnings.
     #[arg(long)]
     quiet: bool,
 }
@@ -59,43 +61,51 @@ fn main() {
         eprintln!("internal error (please report): {info}");
         std::process::exit(70);
     }));
-    let code = {
+    let opts = Options {
+        scene: cli.scene,
+        output: cli.output,
+        steps: cli.steps,
+        sets: cli.sets,
+        check: cli.check,
+        restart: cli.restart,
+        quiet: cli.quiet,
+        target_error: cli.target_error,
+    };
+    let code = if launcher().is_none() {
+        // Started without a launcher: one rank, and no MPI to start (MPI_Init alone costs
+        // some 0.3 s, 4-10 % of a 1000-step bench). The same bits as `mpirun -n 1`.
+        run_on(&LocalTransport, &opts)
+    } else {
         let Some(universe) = mpi::initialize() else {
             eprintln!("error: MPI could not be initialised");
             std::process::exit(2);
         };
-        let t = MpiTransport::new(universe.world());
-        let stop = Arc::new(AtomicBool::new(false));
-        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-            let _ = signal_hook::flag::register(sig, Arc::clone(&stop));
-        }
-        let opts = Options {
-            scene: cli.scene,
-            output: cli.output,
-            steps: cli.steps,
-            sets: cli.sets,
-            check: cli.check,
-            restart: cli.restart,
-            quiet: cli.quiet,
-            target_error: cli.target_error,
-        };
-        match run(&t, &opts, stop) {
-            Ok(_) => 0,
-            Err(f) => {
-                if dpd_par::comm::Transport::rank(&t) == 0 {
-                    eprintln!("{f}");
-                }
-                f.exit_code()
-            }
-        }
+        run_on(&MpiTransport::new(universe.world()), &opts)
         // `universe` drops here: MPI_Finalize on every rank before exiting.
     };
     std::process::exit(code);
 }
 
-/// This process's rank as the MPI launcher (OpenMPI, MPICH/PMI, PMIx, Slurm) announces it;
-/// 0 without one.
-fn launcher_rank() -> u32 {
+/// Runs with SIGINT and SIGTERM turned into a clean stop; the exit code.
+fn run_on(t: &dyn Transport, opts: &Options) -> i32 {
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        let _ = signal_hook::flag::register(sig, Arc::clone(&stop));
+    }
+    match run(t, opts, stop) {
+        Ok(_) => 0,
+        Err(f) => {
+            if t.rank() == 0 {
+                eprintln!("{f}");
+            }
+            f.exit_code()
+        }
+    }
+}
+
+/// This process's rank as an MPI launcher (OpenMPI, MPICH/PMI, PMIx, Slurm) announces it,
+/// or None when no launcher started it.
+fn launcher() -> Option<u32> {
     [
         "OMPI_COMM_WORLD_RANK",
         "PMIX_RANK",
@@ -104,5 +114,8 @@ fn launcher_rank() -> u32 {
     ]
     .iter()
     .find_map(|k| std::env::var(k).ok()?.parse().ok())
-    .unwrap_or(0)
+}
+
+fn launcher_rank() -> u32 {
+    launcher().unwrap_or(0)
 }

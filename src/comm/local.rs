@@ -1,5 +1,6 @@
 //! A single-process [`Transport`] without MPI: the rank is its own neighbour. The binary
-//! always uses MPI (also on one rank); this one lets unit tests drive the engine.
+//! uses it when no MPI launcher started it (no MPI_Init to pay for); unit tests and the
+//! walls' bulk runs drive the engine with it too.
 
 use super::Transport;
 

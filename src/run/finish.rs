@@ -19,9 +19,11 @@ pub fn finish(
     mut sim: Sim,
     mut schedule: Schedule,
     stopped: Stop,
+    startup: f64,
 ) -> Result<Summary, Failure> {
     sim.engine.timers.lap(Section::Other);
     let loop_seconds = schedule.progress.elapsed();
+    let finishing = std::time::Instant::now();
     let mut per_rank = Vec::new();
     t.gather_f64(&sim.engine.timers.totals(), &mut per_rank);
     let sections = timing::spread(&per_rank);
@@ -56,6 +58,7 @@ pub fn finish(
             rate,
             escapes,
             stopped,
+            startup,
         };
         write_results(out, &sim, &heads, &sections, &facts).map_err(Failure::Io)?;
     }
@@ -92,6 +95,12 @@ pub fn finish(
             }
         );
         print_sections(&sections, t.size());
+        let finished = finishing.elapsed().as_secs_f64();
+        println!(
+            "start-up {startup:.2} s (scene, initial state, output set-up, first forces), finish {finished:.2} s (final snapshot, results): {:.1} % and {:.1} % of the loop",
+            100.0 * startup / loop_seconds.max(1e-9),
+            100.0 * finished / loop_seconds.max(1e-9)
+        );
     }
     Ok(Summary {
         headlines: heads,
@@ -106,6 +115,7 @@ struct RunFacts {
     rate: f64,
     escapes: Option<i64>,
     stopped: Stop,
+    startup: f64,
 }
 
 /// The headline numbers, the curves and the run's facts into the file.
@@ -134,6 +144,7 @@ fn write_results(
     let f = &out.file;
     f.set_attr_i64("/parameters", "final_step", sim.engine.step as i64)?;
     f.set_attr_f64("/parameters", "particle_steps_per_second", rate)?;
+    f.set_attr_f64("/parameters", "seconds_startup", facts.startup)?;
     for (name, s) in timing::NAMES.iter().zip(sections) {
         for (stat, v) in ["min", "mean", "max"].iter().zip(s) {
             f.set_attr_f64("/parameters", &format!("seconds_{name}_{stat}"), *v)?;

@@ -60,6 +60,7 @@ pub struct Loaded {
 }
 
 pub fn run(t: &dyn Transport, o: &Options, stop: Arc<AtomicBool>) -> Result<Summary, Failure> {
+    let started = std::time::Instant::now();
     let loaded = load(t, o)?;
     if o.check {
         setup::check_layout(t, &o.scene, &loaded.scene)?;
@@ -85,6 +86,8 @@ pub fn run(t: &dyn Transport, o: &Options, stop: Arc<AtomicBool>) -> Result<Summ
         sample::sample_if_due(t, &mut sim, 0).map_err(|f| sim.fail(t, f))?;
     }
     sim.engine.timers.reset();
+    // Reading the scene, the initial state, the output file's set-up, the first forces.
+    let startup = started.elapsed().as_secs_f64();
     let stopped = loop {
         if sim.engine.step >= sim.scene.run.steps {
             break schedule::Stop::Steps;
@@ -101,7 +104,7 @@ pub fn run(t: &dyn Transport, o: &Options, stop: Arc<AtomicBool>) -> Result<Summ
         }
         sim.engine.timers.lap(Section::Other);
     };
-    finish::finish(t, o.quiet, sim, schedule, stopped)
+    finish::finish(t, o.quiet, sim, schedule, stopped, startup)
 }
 
 /// The scene with the command line's overrides, checked against the rank count; the target
