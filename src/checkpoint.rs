@@ -73,6 +73,8 @@ pub fn write(
         f.set_attr_str("/checkpoint/particles", "fields", &fields)?;
         f.set_attr_i64("/checkpoint", "n_ranks", n_ranks as i64)?;
         f.set_attr_f64("/checkpoint", "wall_seconds", wall_seconds)?;
+        let sum = checksum(step, rows_sorted, observer, controllers, scene_toml);
+        f.set_attr_i64("/checkpoint", "checksum", sum as i64)?;
         f.flush()?;
     }
     std::fs::rename(&tmp, path).map_err(|e| {
@@ -111,15 +113,55 @@ pub fn read(path: &Path) -> Result<Loaded, String> {
     } else {
         None
     };
+    let scene_toml = f.read_string("/checkpoint/scene_toml").unwrap_or_default();
+    // Checkpoints written before the checksum existed have none and are taken as they are.
+    if let Some(want) = read_attr_i64(&f, "checksum") {
+        let c = controllers.as_ref().map(|(v, s)| (&v[..], &s[..]));
+        if checksum(step as u64, &rows, &observer, c, &scene_toml) as i64 != want {
+            return Err(format!(
+                "'{}' is corrupt: its data does not match the checksum written with it",
+                path.display()
+            ));
+        }
+    }
     Ok(Loaded {
         step: step as u64,
         wall_seconds: wall,
         width: shape[1],
         rows,
         observer,
-        scene_toml: f.read_string("/checkpoint/scene_toml").unwrap_or_default(),
+        scene_toml,
         controllers,
     })
+}
+
+/// FNV-1a (64 bits) over the step, every bit of the particle table, the observers' and the
+/// controllers' state, and the scene: a flipped bit anywhere in them is caught on reading.
+fn checksum(
+    step: u64,
+    rows: &[f64],
+    observer: &[f64],
+    controllers: Option<(&[f64], &[i64])>,
+    scene: &str,
+) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |bytes: [u8; 8]| {
+        for b in bytes {
+            h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    eat(step.to_le_bytes());
+    let (values, sums) = controllers.unwrap_or((&[], &[]));
+    for x in rows.iter().chain(observer).chain(values) {
+        eat(x.to_bits().to_le_bytes());
+    }
+    sums.iter().for_each(|q| eat(q.to_le_bytes()));
+    for chunk in scene.as_bytes().chunks(8) {
+        let mut b = [0u8; 8];
+        b[..chunk.len()].copy_from_slice(chunk);
+        eat(b);
+    }
+    h
 }
 
 fn read_attr_i64(f: &H5File, name: &str) -> Option<i64> {

@@ -108,7 +108,7 @@ fn restart_on_other_rank_counts_is_byte_identical() {
 
 /// The checkpoint of the test above refuses a scene that would change the trajectory or the
 /// observers (one line naming the key, exit 2, on 1 and 2 ranks); a file that is not a
-/// checkpoint is refused too.
+/// checkpoint, and a checkpoint with one byte changed, are refused too.
 fn refuses_what_would_change_the_run(
     scene: &str,
     ckpt: &std::path::Path,
@@ -134,9 +134,19 @@ fn refuses_what_would_change_the_run(
         }
     }
     let text = write(dir, "not-hdf5.h5", "plain text");
+    // One byte changed in the middle of the file (the particle table).
+    let mut bytes = std::fs::read(ckpt).unwrap();
+    let at = bytes.len() / 2;
+    bytes[at] ^= 0x5a;
+    let corrupt = dir.join("corrupt.checkpoint.h5");
+    std::fs::write(&corrupt, bytes).unwrap();
     for (file, words) in [
         (output.to_str().unwrap(), "is not a dpd-par checkpoint"),
         (text.to_str().unwrap(), "not-hdf5.h5"),
+        (
+            corrupt.to_str().unwrap(),
+            "is corrupt: its data does not match the checksum",
+        ),
     ] {
         for ranks in [1, 2] {
             let args = [scene, "--restart", file, "--output", o];
