@@ -18,6 +18,13 @@ impl fmt::Display for InputError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         if self.key.is_empty() {
             write!(f, "{}: {}", self.file, self.rule)
+        } else if self.value.is_empty() {
+            // A rule on a whole section: the section is the value.
+            write!(
+                f,
+                "{}: key '{}' (the section): {}",
+                self.file, self.key, self.rule
+            )
         } else {
             write!(
                 f,
