@@ -427,16 +427,9 @@ const ROWS: &[Row] = &[
 const SAMPLE_EVERY: usize = 16;
 /// Runs at once: much of each start is MPI's start-up waiting, not CPU.
 const WORKERS: usize = 6;
-/// A lone rank starts without the helper daemon OpenMPI would fork for it: the same
-/// validation, at less than half the start-up cost (most of this test's time).
-const SINGLETON: [(&str, &str); 1] = [("OMPI_MCA_ess_singleton_isolated", "1")];
-
-/// `dpd-par ARGS` on `ranks`.
+/// `dpd-par ARGS` on `ranks` (1: without mpirun, so without MPI).
 fn launch(ranks: usize, args: &[&str]) -> Output {
-    match ranks {
-        1 => run_env(1, args, &SINGLETON),
-        n => run(n, args),
-    }
+    run(ranks, args)
 }
 
 /// clap refuses these before MPI starts: only the launcher's rank 0 prints (src/main.rs),
