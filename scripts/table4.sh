@@ -10,7 +10,8 @@
 # Environment: OUT (results/table4), U (walls' speed for uniform flow, 0.2; the paper's
 # 0.04 costs 25 times as long), F (body force for Poiseuille flow, 0.0225; the paper's Re
 # needs about 0.0045), TARGET (0.03), JOBS (2), ROWS ("ebc-uniform ebc-poiseuille
-# fbc-uniform fbc-poiseuille").
+# fbc-uniform fbc-poiseuille"), SEED0 (410: the rows take seeds SEED0 + 1, + 2, ...; another
+# SEED0 with another OUT makes independent runs of the same rows).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bash scripts/setup.sh
@@ -25,7 +26,7 @@ if [ "${1:-}" = "--quick" ]; then
     steps=(--set run.steps=2000 --set run.equilibrate=1000)
 fi
 jobs="${JOBS:-2}"
-seed=410
+seed="${SEED0:-410}"
 for tag in ${ROWS:-ebc-uniform ebc-poiseuille fbc-uniform fbc-poiseuille}; do
     seed=$((seed + 1))
     boundary="${tag%%-*}"
