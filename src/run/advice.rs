@@ -70,7 +70,7 @@ pub fn temperature_warning(scene: &Scene, t: &Estimate) -> Option<String> {
         t.stderr,
         100.0 * dev,
         100.0 * RELATIVE,
-        if significant && (t.mean - kt).abs() > SIGMAS * t.stderr {
+        if (t.mean - kt).abs() > SIGMAS * t.stderr {
             format!(" and {SIGMAS} standard errors")
         } else {
             String::new()
