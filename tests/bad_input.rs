@@ -462,26 +462,6 @@ fn row_args(i: usize, ranks: usize, row: &Row, dir: &Path) -> Vec<String> {
     a
 }
 
-/// What `expect_input_error` asserts, as an error message instead of a panic.
-fn check(o: &Output, must: &[&str]) -> Result<(), String> {
-    let err = stderr(o);
-    if err.contains("panicked") || err.contains("internal error") {
-        return Err(format!("panicked: {err}"));
-    }
-    if o.status.code() != Some(2) {
-        return Err(format!("exit {:?}, not 2: {err}", o.status.code()));
-    }
-    let lines = error_lines(o);
-    if lines.len() != 1 {
-        return Err(format!("{} error lines, not 1: {err}", lines.len()));
-    }
-    let missing: Vec<&&str> = must.iter().filter(|m| !lines[0].contains(**m)).collect();
-    if !missing.is_empty() {
-        return Err(format!("{:?} lacks {missing:?}", lines[0]));
-    }
-    Ok(())
-}
-
 #[test]
 fn every_key_refuses_a_bad_value_with_one_line_naming_key_value_and_rule() {
     let start = std::time::Instant::now();
@@ -549,7 +529,7 @@ fn every_key_refuses_a_bad_value_with_one_line_naming_key_value_and_rule() {
                                 "row {i} ({} on {ranks} rank(s): {} {})",
                                 row.0, row.1, row.2
                             ),
-                            check(&o, row.3),
+                            one_error_line(&o, 2, row.3).map(drop),
                         )
                     }
                 };

@@ -77,49 +77,17 @@ impl<'a> Reader<'a> {
     /// Looks up a dotted path (`a.b.c`, `a[2].b`), marking it and its parents as used. A
     /// parent that is not a table ends the walk: `walls = 1` has no `walls.boundary`.
     pub fn get(&mut self, path: &str) -> Option<&'a Value> {
-        let mut cur: Option<&'a Value> = None;
-        let mut table: Option<&'a toml::Table> = Some(self.root);
-        let mut walked = String::new();
-        for part in path.split('.') {
-            let (name, index) = split_index(part);
-            let v = table?.get(name)?;
-            if !walked.is_empty() {
-                walked.push('.');
-            }
-            walked.push_str(name);
-            let v = match index {
-                Some(i) => {
-                    walked.push_str(&format!("[{i}]"));
-                    v.as_array()?.get(i)?
-                }
-                None => v,
-            };
-            self.used.insert(walked.clone());
-            cur = Some(v);
-            table = v.as_table();
-        }
-        cur
+        let (root, used) = (self.root, &mut self.used);
+        lookup(root, path, |walked| {
+            used.insert(walked.to_string());
+        })
     }
 
     /// The value at `path` as an error line shows it ("" when absent), without marking it.
     pub fn shown(&self, path: &str) -> String {
-        let mut cur: Option<&Value> = None;
-        let mut table: Option<&toml::Table> = Some(self.root);
-        for part in path.split('.') {
-            let (name, index) = split_index(part);
-            let Some(mut v) = table.and_then(|t| t.get(name)) else {
-                return String::new();
-            };
-            if let Some(i) = index {
-                match v.as_array().and_then(|a| a.get(i)) {
-                    Some(x) => v = x,
-                    None => return String::new(),
-                }
-            }
-            cur = Some(v);
-            table = v.as_table();
-        }
-        cur.map(show).unwrap_or_default()
+        lookup(self.root, path, |_| {})
+            .map(show)
+            .unwrap_or_default()
     }
 
     /// Each of `paths` that is given must be a table: `walls = 1` or `thermostat = "dpd"` is
@@ -271,6 +239,32 @@ impl<'a> Reader<'a> {
         }
         Ok(())
     }
+}
+
+/// The value at a dotted path, calling `visit` with each prefix walked (`a`, `a.b[2]`, ...).
+fn lookup<'v>(root: &'v toml::Table, path: &str, mut visit: impl FnMut(&str)) -> Option<&'v Value> {
+    let mut cur: Option<&'v Value> = None;
+    let mut table: Option<&'v toml::Table> = Some(root);
+    let mut walked = String::new();
+    for part in path.split('.') {
+        let (name, index) = split_index(part);
+        let v = table?.get(name)?;
+        if !walked.is_empty() {
+            walked.push('.');
+        }
+        walked.push_str(name);
+        let v = match index {
+            Some(i) => {
+                walked.push_str(&format!("[{i}]"));
+                v.as_array()?.get(i)?
+            }
+            None => v,
+        };
+        visit(&walked);
+        cur = Some(v);
+        table = v.as_table();
+    }
+    cur
 }
 
 /// `name[i]` as `("name", Some(i))`, `name` as `("name", None)`.

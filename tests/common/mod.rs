@@ -171,34 +171,42 @@ pub fn error_lines(o: &std::process::Output) -> Vec<String> {
         .collect()
 }
 
-/// Runs `args` on `ranks`: it must exit with `code` and print exactly one error line, which
-/// it returns.
-fn expect_one_error_line(ranks: usize, args: &[&str], code: i32) -> String {
+/// What a refused run must show: exit `code`, no panic, exactly one error line, holding
+/// every one of `must`; the line, or what is wrong.
+pub fn one_error_line(o: &Output, code: i32, must: &[&str]) -> Result<String, String> {
+    let err = stderr(o);
+    if err.contains("panicked") || err.contains("internal error") {
+        return Err(format!("panicked: {err}"));
+    }
+    if o.status.code() != Some(code) {
+        return Err(format!("exit {:?}, not {code}: {err}", o.status.code()));
+    }
+    let lines = error_lines(o);
+    if lines.len() != 1 {
+        return Err(format!("{} error lines, not 1: {err}", lines.len()));
+    }
+    let missing: Vec<&&str> = must.iter().filter(|m| !lines[0].contains(**m)).collect();
+    if !missing.is_empty() {
+        return Err(format!("{:?} lacks {missing:?}", lines[0]));
+    }
+    Ok(lines[0].clone())
+}
+
+/// Runs `args` on `ranks`: [`one_error_line`] must hold; returns the line.
+fn expect_one_error_line(ranks: usize, args: &[&str], code: i32, must: &[&str]) -> String {
     let o = run(ranks, args);
-    assert_eq!(
-        o.status.code(),
-        Some(code),
-        "{args:?} on {ranks}: {}",
-        stderr(&o)
-    );
-    let lines = error_lines(&o);
-    assert_eq!(lines.len(), 1, "{args:?}: {}", stderr(&o));
-    assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
-    lines[0].clone()
+    one_error_line(&o, code, must).unwrap_or_else(|e| panic!("{args:?} on {ranks}: {e}"))
 }
 
 pub fn expect_input_error(ranks: usize, args: &[&str], must_contain: &[&str]) {
-    let line = expect_one_error_line(ranks, args, 2);
-    for m in must_contain {
-        assert!(line.contains(m), "{line:?} lacks {m:?}");
-    }
+    expect_one_error_line(ranks, args, 2, must_contain);
 }
 
 /// Runs `args` (whose output file is `out`) on `ranks`, which must stop as unstable: exit 3,
 /// one `unstable:` line (returned), and a readable file, whose status says so when the run
 /// got past its first step (`stepped`).
 pub fn expect_unstable(ranks: usize, args: &[&str], out: &Path, stepped: bool) -> String {
-    let line = expect_one_error_line(ranks, args, 3);
+    let line = expect_one_error_line(ranks, args, 3, &[]);
     assert!(line.starts_with("unstable: step "), "{line}");
     let f = dpd_par::output::h5::H5File::open_read(out).expect("file readable after instability");
     if stepped {
