@@ -32,7 +32,7 @@ pub fn below(r2: &[f64], idx: &[u32], bound: f64, out: &mut [u32]) -> usize {
 }
 
 /// For each 8-bit mask, the lane order that moves the set lanes to the front.
-const PERMUTE: [[u32; 8]; 256] = {
+pub(crate) const PERMUTE: [[u32; 8]; 256] = {
     let mut t = [[0u32; 8]; 256];
     let mut mask = 0;
     while mask < 256 {

@@ -1,6 +1,7 @@
 //! Which vector instruction sets the kernels may use: what the CPU has, unless the
-//! environment sets `DPD_PAR_SCALAR` (any value). Every vector kernel gives the bits of its
-//! scalar code, so this changes speed only; the tests run both and compare.
+//! environment sets `DPD_PAR_SCALAR` (any value: none) or `DPD_PAR_VECTOR=avx2` (AVX2 at
+//! most, the AVX2 host's kernels on an AVX-512 host). Every vector kernel gives the bits of
+//! its scalar code, so this changes speed only; the tests run each and compare.
 
 use std::sync::OnceLock;
 
@@ -21,16 +22,26 @@ pub fn vector() -> Vector {
                 avx2: false,
                 avx512: false,
             }
+        } else if avx2_cap() {
+            Vector {
+                avx512: false,
+                ..host()
+            }
         } else {
             host()
         }
     })
 }
 
+fn avx2_cap() -> bool {
+    std::env::var_os("DPD_PAR_VECTOR").is_some_and(|v| v.eq_ignore_ascii_case("avx2"))
+}
+
 /// For the start-up report.
 pub fn describe() -> &'static str {
     match name(vector()) {
         "none" if std::env::var_os("DPD_PAR_SCALAR").is_some() => "none (DPD_PAR_SCALAR is set)",
+        "AVX2" if host().avx512 && avx2_cap() => "AVX2 (DPD_PAR_VECTOR=avx2 on an AVX-512F host)",
         n => n,
     }
 }
@@ -78,6 +89,31 @@ pub fn report_test_path(test: &str, what: &str) {
     let _ = std::io::stderr().lock().write_all(line.as_bytes());
 }
 
+/// Why the AVX-512F kernels do not run here.
+fn no_avx512_why() -> String {
+    if host().avx512 {
+        "DPD_PAR_SCALAR or DPD_PAR_VECTOR is set".to_string()
+    } else {
+        format!("the host has no AVX-512F (best: {})", host_best())
+    }
+}
+
+/// For a test of kernels that exist for AVX-512F and for AVX2: the units it can run here
+/// (each to be checked against scalar), with a line naming them and why any is skipped.
+#[doc(hidden)]
+pub fn vector_test(test: &str) -> Vector {
+    let v = vector();
+    let why = no_avx512_why();
+    let what = match (v.avx512, v.avx2) {
+        (true, true) => "AVX-512F and AVX2 against scalar".to_string(),
+        (true, false) => "AVX-512F against scalar (AVX2 skipped: none)".to_string(),
+        (false, true) => format!("AVX2 against scalar (AVX-512F skipped: {why})"),
+        (false, false) => format!("skipped: no vector unit ({why})"),
+    };
+    report_test_path(test, &what);
+    v
+}
+
 /// For a test of AVX-512 kernels: true (and the line says so) when they can run here,
 /// false with a "skipped" line naming the host's best unit otherwise.
 #[doc(hidden)]
@@ -86,12 +122,7 @@ pub fn avx512_test(test: &str) -> bool {
         report_test_path(test, "AVX-512F against scalar");
         true
     } else {
-        let why = if host().avx512 {
-            "DPD_PAR_SCALAR is set".to_string()
-        } else {
-            format!("the host has no AVX-512F (best: {})", host_best())
-        };
-        report_test_path(test, &format!("skipped: {why}"));
+        report_test_path(test, &format!("skipped: {}", no_avx512_why()));
         false
     }
 }

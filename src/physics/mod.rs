@@ -9,6 +9,7 @@ pub mod init;
 pub mod integrator;
 pub mod lowe_andersen;
 pub mod pair;
+pub mod pair_avx2;
 pub mod pair_loop;
 pub mod pair_simd;
 pub mod wall_force;

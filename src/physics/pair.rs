@@ -83,21 +83,37 @@ impl PairForce for Conservative {
             unsafe { self.batch_avx512(r2, a, out) };
             return;
         }
-        for k in 0..n {
-            out[k] = self.f_over_r(r2[k], 0.0, a[k], 0, 0);
+        #[cfg(target_arch = "x86_64")]
+        if crate::cpu::vector().avx2 {
+            // SAFETY: AVX2 was detected.
+            unsafe { self.batch_avx2(r2, a, out) };
+            return;
         }
+        self.batch_loop(r2, a, out)
     }
 }
 
 impl Conservative {
+    #[inline(always)]
+    fn batch_loop(&self, r2: &[f64], a: &[f64], out: &mut [f64]) {
+        for k in 0..out.len().min(r2.len()).min(a.len()) {
+            out[k] = self.f_over_r(r2[k], 0.0, a[k], 0, 0);
+        }
+    }
+
     /// The batch loop compiled for AVX-512F, which the compiler vectorises eight wide: the
     /// same operations in the same order, so the same bits.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
     unsafe fn batch_avx512(&self, r2: &[f64], a: &[f64], out: &mut [f64]) {
-        for k in 0..out.len().min(r2.len()).min(a.len()) {
-            out[k] = self.f_over_r(r2[k], 0.0, a[k], 0, 0);
-        }
+        self.batch_loop(r2, a, out)
+    }
+
+    /// The same loop compiled for AVX2 (four wide).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn batch_avx2(&self, r2: &[f64], a: &[f64], out: &mut [f64]) {
+        self.batch_loop(r2, a, out)
     }
 }
 
@@ -146,11 +162,9 @@ impl<E: Envelope> Dpd<E> {
         (a_ij * w + wr * (self.sigma_dt * xi - self.gamma * wr * e_dv)) * inv_r
     }
 
-    /// The batch's formula loop compiled for AVX-512F (vectorised eight wide by the
-    /// compiler; same operations, same bits).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    unsafe fn core_avx512(&self, r2: &[f64], dd: &[f64], a: &[f64], xi: &[f64], out: &mut [f64]) {
+    /// The batch's formula loop, inlined into each of the unit-specific copies below.
+    #[inline(always)]
+    fn core_loop(&self, r2: &[f64], dd: &[f64], a: &[f64], xi: &[f64], out: &mut [f64]) {
         let n = out
             .len()
             .min(r2.len())
@@ -160,6 +174,21 @@ impl<E: Envelope> Dpd<E> {
         for k in 0..n {
             out[k] = self.core(r2[k], dd[k], a[k], xi[k]);
         }
+    }
+
+    /// [`Self::core_loop`] compiled for AVX-512F (vectorised eight wide by the compiler;
+    /// same operations, same bits).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn core_avx512(&self, r2: &[f64], dd: &[f64], a: &[f64], xi: &[f64], out: &mut [f64]) {
+        self.core_loop(r2, dd, a, xi, out)
+    }
+
+    /// [`Self::core_loop`] compiled for AVX2 (four wide).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn core_avx2(&self, r2: &[f64], dd: &[f64], a: &[f64], xi: &[f64], out: &mut [f64]) {
+        self.core_loop(r2, dd, a, xi, out)
     }
 
     #[inline(always)]
@@ -203,9 +232,13 @@ impl<E: Envelope> PairForce for Dpd<E> {
             unsafe { self.core_avx512(r2, dd, a, noise, out) };
             return;
         }
-        for k in 0..n {
-            out[k] = self.core(r2[k], dd[k], a[k], noise[k]);
+        #[cfg(target_arch = "x86_64")]
+        if crate::cpu::vector().avx2 {
+            // SAFETY: AVX2 was detected.
+            unsafe { self.core_avx2(r2, dd, a, noise, out) };
+            return;
         }
+        self.core_loop(r2, dd, a, noise, out)
     }
 }
 
@@ -266,9 +299,9 @@ mod tests {
     fn batch_equals_scalar_bit_for_bit() {
         let v = crate::cpu::vector();
         let what = if v.avx512 {
-            "AVX-512F formula loop and Philox noise against scalar"
+            "AVX-512F and AVX2 formula loops and Philox noise against scalar"
         } else if v.avx2 {
-            "AVX2 Philox noise against scalar (the formula loop's AVX-512F path: skipped, no AVX-512F)"
+            "AVX2 formula loop and Philox noise against scalar (AVX-512F skipped: not here)"
         } else {
             "skipped: scalar only (the batch is the scalar loop)"
         };
@@ -304,6 +337,17 @@ mod tests {
                     out[k].to_bits(),
                     d.f_over_r(r2[k], dd[k], 25.0, lo[k], hi[k]).to_bits()
                 );
+            }
+            // The AVX2 loop also where AVX-512F took the batch.
+            #[cfg(target_arch = "x86_64")]
+            if v.avx2 {
+                let mut out2 = vec![0.0; n];
+                // SAFETY: AVX2 was detected.
+                unsafe { d.core_avx2(&r2, &dd, &a, &noise, &mut out2) };
+                assert!(out
+                    .iter()
+                    .zip(&out2)
+                    .all(|(a, b)| a.to_bits() == b.to_bits()));
             }
         }
     }

@@ -7,6 +7,7 @@
 //! particle i from j is `round(F_ij * 2^32)` and j gets exactly the negative.
 
 use super::pair::{PairBatch, PairForce};
+use super::pair_avx2;
 use super::pair_simd::{self, Entries, Geometry, SLACK};
 use crate::compact;
 use crate::domain::{Decomposition, SimBox};
@@ -28,17 +29,47 @@ fn to_fixed(x: f64) -> i64 {
     ((x * FORCE_SCALE + ROUND_MAGIC).to_bits() as i64) - (ROUND_MAGIC.to_bits() as i64)
 }
 
-/// [`fixed_pair_force`] of the longest prefix of whole groups of eight pairs that are all in
-/// range, on AVX-512F (0 without it); returns the prefix length, the caller does the rest.
+/// Which kernels the pair loops run: the host's best vector unit ([`crate::cpu::vector`]).
+/// Every set gives the scalar code's bits.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kernels {
+    Scalar,
+    Avx2,
+    Avx512,
+}
+
+impl Kernels {
+    pub fn detect() -> Self {
+        let v = crate::cpu::vector();
+        if v.avx512 {
+            Kernels::Avx512
+        } else if v.avx2 {
+            Kernels::Avx2
+        } else {
+            Kernels::Scalar
+        }
+    }
+}
+
+/// [`fixed_pair_force`] of the longest prefix of whole groups of pairs (eight on AVX-512F,
+/// four on AVX2) that are all in range; returns the prefix length, the caller does the rest.
 #[inline(always)]
 pub fn fixed_forces_prefix(s: &[f64], d: [&[f64]; 3], q: [&mut [i64]; 3]) -> usize {
-    if !pair_simd::available() {
-        return 0;
-    }
-    // SAFETY: AVX-512F was detected.
+    fixed_forces_with(Kernels::detect(), s, d, q)
+}
+
+#[inline(always)]
+fn fixed_forces_with(kernels: Kernels, s: &[f64], d: [&[f64]; 3], q: [&mut [i64]; 3]) -> usize {
     #[cfg(target_arch = "x86_64")]
-    unsafe {
-        pair_simd::fixed_forces(s, d, q, FORCE_SCALE, ROUND_MAGIC, FORCE_LIMIT)
+    match kernels {
+        // SAFETY: the unit was detected.
+        Kernels::Avx512 => unsafe {
+            pair_simd::fixed_forces(s, d, q, FORCE_SCALE, ROUND_MAGIC, FORCE_LIMIT)
+        },
+        Kernels::Avx2 => unsafe {
+            pair_avx2::fixed_forces(s, d, q, FORCE_SCALE, ROUND_MAGIC, FORCE_LIMIT)
+        },
+        Kernels::Scalar => 0,
     }
     #[cfg(not(target_arch = "x86_64"))]
     0
@@ -317,7 +348,8 @@ impl NeighborList {
         self.j.clear();
         self.i.clear();
         let loose = (r_list * (1.0 + 1e-9)).powi(2);
-        let simd = pair_simd::available();
+        let kernels = Kernels::detect();
+        let simd = kernels != Kernels::Scalar;
         let (ncx_ext, ncy, ncz) = (cells.ncx_ext, cells.ncy, cells.ncz);
         let x = &p.x[..];
         for cx in 0..ncx_ext - 1 {
@@ -379,10 +411,15 @@ impl NeighborList {
                         sc.nz.extend([0.0; SLACK]);
                         sc.nj.extend([0; SLACK]);
                         sc.row_end.resize(na, 0);
-                        // SAFETY: AVX-512F was detected; the buffers have one length.
+                        let rows = if kernels == Kernels::Avx512 {
+                            pair_simd::cell_rows
+                        } else {
+                            pair_avx2::cell_rows
+                        };
+                        // SAFETY: the unit was detected; the buffers have one length.
                         #[cfg(target_arch = "x86_64")]
                         unsafe {
-                            pair_simd::cell_rows(
+                            rows(
                                 &sc.nx,
                                 &sc.ny,
                                 &sc.nz,
@@ -511,28 +548,22 @@ pub fn accumulate<F: PairForce>(
         j: &list.j,
     };
     let end = list.entries();
-    let simd = pair_simd::available() && p.n_total() < (1 << 29);
+    let kernels = if p.n_total() < (1 << 29) {
+        Kernels::detect()
+    } else {
+        Kernels::Scalar
+    };
     let mut overflow = None;
     let (mut k, mut m) = (0, 0);
     loop {
-        (k, m) = if simd {
-            // SAFETY: AVX-512F was detected; list indices are below n_total < 2^29.
-            #[cfg(target_arch = "x86_64")]
-            unsafe {
-                pair_simd::fill(&e, &p.x, &g, k, end, m, BATCH, &mut bt.out_a())
-            }
-            #[cfg(not(target_arch = "x86_64"))]
-            fill(&e, &p.x, &g, k, end, m, BATCH, &mut bt.out_a())
-        } else {
-            fill(&e, &p.x, &g, k, end, m, BATCH, &mut bt.out_a())
-        };
+        (k, m) = fill_with(kernels, &e, &p.x, &g, k, end, m, BATCH, &mut bt.out_a());
         if k == end {
             break;
         }
-        flush(force, &mut bt, m, tables, simd, p, acc, &mut overflow);
+        flush(force, &mut bt, m, tables, kernels, p, acc, &mut overflow);
         m = 0;
     }
-    flush(force, &mut bt, m, tables, simd, p, acc, &mut overflow);
+    flush(force, &mut bt, m, tables, kernels, p, acc, &mut overflow);
     sc.batch = Some(bt);
     overflow
 }
@@ -562,6 +593,31 @@ fn periodic_shift(raw: i32, n: usize, l: f64) -> f64 {
     } else {
         0.0
     }
+}
+
+/// Stage A on `kernels`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn fill_with(
+    kernels: Kernels,
+    e: &Entries,
+    x: &[[f64; 3]],
+    g: &Geometry,
+    k: usize,
+    end: usize,
+    m: usize,
+    cap: usize,
+    out: &mut pair_simd::Out,
+) -> (usize, usize) {
+    // SAFETY: the unit was detected; list indices are below x.len() < 2^29 (the caller).
+    #[cfg(target_arch = "x86_64")]
+    match kernels {
+        Kernels::Avx512 => unsafe { pair_simd::fill(e, x, g, k, end, m, cap, out) },
+        Kernels::Avx2 => unsafe { pair_avx2::fill(e, x, g, k, end, m, cap, out) },
+        Kernels::Scalar => fill(e, x, g, k, end, m, cap, out),
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    fill(e, x, g, k, end, m, cap, out)
 }
 
 /// Stage A, scalar: [`pair_simd::fill`] with the same result (branch-free; a slot is
@@ -618,6 +674,33 @@ fn velocity_terms(bt: &mut Batch, k0: usize, m: usize, p: &Particles) {
     }
 }
 
+/// [`velocity_terms`] of the longest prefix of the batch the vector `kernels` take (none
+/// for scalar); returns its length.
+#[inline(always)]
+fn velocity_terms_with(kernels: Kernels, bt: &mut Batch, m: usize, p: &Particles) -> usize {
+    let velocity = match kernels {
+        Kernels::Scalar => return 0,
+        Kernels::Avx512 => pair_simd::velocity_terms,
+        Kernels::Avx2 => pair_avx2::velocity_terms,
+    };
+    // SAFETY: the unit was detected; batch indices are below n_total < 2^29.
+    #[cfg(target_arch = "x86_64")]
+    unsafe {
+        velocity(
+            &bt.bi[..m],
+            &bt.bj[..m],
+            [&bt.dx[..m], &bt.dy[..m], &bt.dz[..m]],
+            &p.vt,
+            &p.id,
+            &mut bt.dd[..m],
+            &mut bt.lo[..m],
+            &mut bt.hi[..m],
+        )
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    0
+}
+
 /// Force evaluation and fixed-point accumulation of `m` batched pairs.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
@@ -626,7 +709,7 @@ fn flush<F: PairForce>(
     bt: &mut Batch,
     m: usize,
     tables: &PairTables,
-    simd: bool,
+    kernels: Kernels,
     p: &Particles,
     acc: &mut [[i64; 3]],
     overflow: &mut Option<Overflow>,
@@ -637,26 +720,7 @@ fn flush<F: PairForce>(
     } else {
         species_terms(tables, &p.species, bt, m);
     }
-    let done = if simd {
-        // SAFETY: AVX-512F was detected; batch indices are below n_total < 2^29.
-        #[cfg(target_arch = "x86_64")]
-        unsafe {
-            pair_simd::velocity_terms(
-                &bt.bi[..m],
-                &bt.bj[..m],
-                [&bt.dx[..m], &bt.dy[..m], &bt.dz[..m]],
-                &p.vt,
-                &p.id,
-                &mut bt.dd[..m],
-                &mut bt.lo[..m],
-                &mut bt.hi[..m],
-            )
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        0
-    } else {
-        0
-    };
+    let done = velocity_terms_with(kernels, bt, m, p);
     velocity_terms(bt, done, m, p);
     let batch = PairBatch {
         r2: &bt.r2[..m],
@@ -666,16 +730,13 @@ fn flush<F: PairForce>(
         id_hi: &bt.hi[..m],
     };
     force.f_over_r_batch(&batch, &mut bt.noise[..m], &mut bt.out[..m]);
-    let exact = if simd {
-        let [qx, qy, qz] = &mut bt.q;
-        fixed_forces_prefix(
-            &bt.out[..m],
-            [&bt.dx[..m], &bt.dy[..m], &bt.dz[..m]],
-            [&mut qx[..m], &mut qy[..m], &mut qz[..m]],
-        )
-    } else {
-        0
-    };
+    let [qx, qy, qz] = &mut bt.q;
+    let exact = fixed_forces_with(
+        kernels,
+        &bt.out[..m],
+        [&bt.dx[..m], &bt.dy[..m], &bt.dz[..m]],
+        [&mut qx[..m], &mut qy[..m], &mut qz[..m]],
+    );
     let n_local = p.n_local;
     // Batches run row by row, so i's share is summed in registers until i changes (integer
     // sums: the order does not matter).
@@ -748,11 +809,22 @@ mod tests {
 
     use crate::rng::test_lcg as lcg;
 
+    /// The vector kernel sets this host can check against scalar, with the line naming them.
+    fn vector_sets(test: &str) -> Vec<Kernels> {
+        let v = crate::cpu::vector_test(test);
+        let mut sets = Vec::new();
+        if v.avx512 {
+            sets.push(Kernels::Avx512);
+        }
+        if v.avx2 {
+            sets.push(Kernels::Avx2);
+        }
+        sets
+    }
+
     #[test]
     fn vector_stage_a_equals_scalar() {
-        if !crate::cpu::avx512_test("pair_loop::vector_stage_a_equals_scalar") {
-            return;
-        }
+        let sets = vector_sets("pair_loop::vector_stage_a_equals_scalar");
         let l = [6.0, 5.0, 7.0];
         let bx = SimBox::new(l);
         let mut r = lcg(3);
@@ -760,29 +832,26 @@ mod tests {
         let x: Vec<[f64; 3]> = (0..n)
             .map(|_| [r() * l[0], r() * l[1], r() * l[2]])
             .collect();
-        // Random pairs, the last particle among them (it takes the gather path), and a
-        // count that is not a multiple of 8.
+        // Random pairs, runs of one row owner (the broadcast path), the last particle
+        // among them (it takes the gather path), and a count that is not a multiple of 8.
         let pick = |r: &mut dyn FnMut() -> f64| (r() * n as f64) as u32;
         let (mut i, mut j): (Vec<u32>, Vec<u32>) =
             (0..3001).map(|_| (pick(&mut r), pick(&mut r))).unzip();
-        (i[100], j[777]) = (n as u32 - 1, n as u32 - 1);
+        for k in 1000..2000 {
+            i[k] = (k / 13) as u32;
+        }
+        (i[100], j[777], i[1500]) = (n as u32 - 1, n as u32 - 1, n as u32 - 1);
         i.extend([0; SLACK]);
         j.extend([0; SLACK]);
         let e = Entries { i: &i, j: &j };
         let g = Geometry { rc2: 2.0, bx };
-        // Both run to the end, emptying the batch whenever they return.
-        let mut hits = Vec::new();
-        for vector in [false, true] {
+        // Each runs to the end, emptying the batch whenever it returns.
+        let run = |kernels: Kernels| {
             let mut bt = PairScratch::default().batch();
             let (mut k, mut got, mut rounds) = (0, Vec::new(), 0);
             while k < 3001 {
                 let m;
-                (k, m) = if vector {
-                    // SAFETY: AVX-512F is available; indices are below n.
-                    unsafe { pair_simd::fill(&e, &x, &g, k, 3001, 0, 48, &mut bt.out_a()) }
-                } else {
-                    fill(&e, &x, &g, k, 3001, 0, 48, &mut bt.out_a())
-                };
+                (k, m) = fill_with(kernels, &e, &x, &g, k, 3001, 0, 48, &mut bt.out_a());
                 for q in 0..m {
                     let f = [bt.dx[q], bt.dy[q], bt.dz[q], bt.r2[q]].map(f64::to_bits);
                     got.push((bt.bi[q], bt.bj[q], f));
@@ -790,17 +859,119 @@ mod tests {
                 rounds += 1;
             }
             assert!(rounds > 3, "the batch filled {rounds} times");
-            hits.push(got);
+            got
+        };
+        let scalar = run(Kernels::Scalar);
+        assert!(scalar.len() > 100);
+        for set in sets {
+            assert!(run(set) == scalar, "{set:?} and scalar stage A differ");
         }
-        assert!(hits[0].len() > 100);
-        assert!(hits[0] == hits[1], "vector and scalar stage A differ");
+    }
+
+    #[test]
+    fn vector_velocity_terms_equal_scalar() {
+        let sets = vector_sets("pair_loop::vector_velocity_terms_equal_scalar");
+        let mut r = lcg(17);
+        let n = 300;
+        let mut p = Particles::with_capacity(n, 0);
+        for k in 0..n {
+            let vt = [r() - 0.5, r() - 0.5, r() - 0.5];
+            let id = ((k * 7919) % 1000) as u32;
+            p.push_local(id, 0, 0, [0.0; 3], [0.0; 3], vt, [0.0; 3], [0; 3], &[]);
+        }
+        let mut bt = PairScratch::default().batch();
+        let m = 203;
+        for k in 0..m {
+            // The last particle in both columns (the gather path).
+            bt.bi[k] = if k == 9 {
+                n as u32 - 1
+            } else {
+                (r() * n as f64) as u32
+            };
+            bt.bj[k] = if k == 150 {
+                n as u32 - 1
+            } else {
+                (r() * n as f64) as u32
+            };
+            bt.dx[k] = r() - 0.5;
+            bt.dy[k] = r() - 0.5;
+            bt.dz[k] = r() - 0.5;
+        }
+        velocity_terms(&mut bt, 0, m, &p);
+        let want = (bt.dd, bt.lo, bt.hi);
+        for set in sets {
+            bt.dd = [0.0; BATCH];
+            let done = velocity_terms_with(set, &mut bt, m, &p);
+            assert_eq!(done, m / 8 * 8, "{set:?}");
+            for k in 0..done {
+                assert_eq!(bt.dd[k].to_bits(), want.0[k].to_bits(), "{set:?} dd {k}");
+                assert_eq!(
+                    (bt.lo[k], bt.hi[k]),
+                    (want.1[k], want.2[k]),
+                    "{set:?} ids {k}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn vector_cell_rows_equal_a_scalar_filter() {
+        let sets = vector_sets("pair_loop::vector_cell_rows_equal_a_scalar_filter");
+        let mut r = lcg(5);
+        let (na, len) = (11, 77);
+        let mut buf: [Vec<f64>; 3] =
+            [0, 1, 2].map(|_| (0..len).map(|_| 3.0 * r()).collect::<Vec<f64>>());
+        let nj: Vec<u32> = (0..len as u32)
+            .map(|k| 1000 + 3 * k)
+            .chain([0; SLACK])
+            .collect();
+        for b in buf.iter_mut() {
+            b.extend([0.0; SLACK]);
+        }
+        let bound = 1.69;
+        for own_pairs in [true, false] {
+            let mut want = Vec::new();
+            let mut want_end = Vec::new();
+            for ia in 0..na {
+                for k in if own_pairs { ia + 1 } else { na }..len {
+                    let d = [0, 1, 2].map(|c| buf[c][ia] - buf[c][k]);
+                    if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < bound {
+                        want.push(nj[k]);
+                    }
+                }
+                want_end.push(want.len() as u32 + 5);
+            }
+            for &set in &sets {
+                let rows = match set {
+                    Kernels::Avx512 => pair_simd::cell_rows,
+                    _ => pair_avx2::cell_rows,
+                };
+                let (mut out, mut row_end) = (vec![7, 7, 7, 7, 7], vec![0; na]);
+                // SAFETY: the unit was detected; the buffers have one padded length.
+                unsafe {
+                    rows(
+                        &buf[0],
+                        &buf[1],
+                        &buf[2],
+                        &nj,
+                        len,
+                        na,
+                        own_pairs,
+                        bound,
+                        &mut out,
+                        &mut row_end,
+                    )
+                };
+                assert_eq!(&out[5..], &want[..], "{set:?}, own pairs {own_pairs}");
+                assert_eq!(row_end, want_end, "{set:?}, own pairs {own_pairs}");
+            }
+            assert!(want.len() > 50);
+        }
     }
 
     #[test]
     fn vector_fixed_point_equals_scalar_and_stops_before_overflow() {
-        if !crate::cpu::avx512_test("pair_loop::vector_fixed_point_equals_scalar") {
-            return;
-        }
+        let sets = vector_sets("pair_loop::vector_fixed_point_equals_scalar");
         let mut r = lcg(9);
         let m = 64;
         let mut s: Vec<f64> = (0..m).map(|_| (r() - 0.5) * 400.0).collect();
@@ -808,32 +979,26 @@ mod tests {
             .map(|_| (0..m).map(|_| r() - 0.5).collect())
             .collect();
         let mut q = vec![vec![0i64; m]; 3];
-        let run = |s: &[f64], q: &mut Vec<Vec<i64>>| {
+        let run = |set: Kernels, s: &[f64], q: &mut Vec<Vec<i64>>| {
             let [qx, qy, qz] = &mut q[..] else {
                 unreachable!()
             };
-            // SAFETY: AVX-512F is available.
-            unsafe {
-                pair_simd::fixed_forces(
-                    s,
-                    [&d[0], &d[1], &d[2]],
-                    [qx, qy, qz],
-                    FORCE_SCALE,
-                    ROUND_MAGIC,
-                    FORCE_LIMIT,
-                )
-            }
+            fixed_forces_with(set, s, [&d[0], &d[1], &d[2]], [qx, qy, qz])
         };
-        assert_eq!(run(&s, &mut q), m);
-        for k in 0..m {
-            let want = fixed_pair_force(s[k], [d[0][k], d[1][k], d[2][k]]).unwrap();
-            assert_eq!([q[0][k], q[1][k], q[2][k]], want);
+        for set in sets {
+            let group = if set == Kernels::Avx512 { 8 } else { 4 };
+            assert_eq!(run(set, &s, &mut q), m);
+            for k in 0..m {
+                let want = fixed_pair_force(s[k], [d[0][k], d[1][k], d[2][k]]).unwrap();
+                assert_eq!([q[0][k], q[1][k], q[2][k]], want);
+            }
+            // A pair out of range, or not finite, ends the vector prefix at its group.
+            s[21] = 1e9;
+            assert_eq!(run(set, &s, &mut q), 21 / group * group);
+            s[21] = 1.0;
+            s[50] = f64::NAN;
+            assert_eq!(run(set, &s, &mut q), 50 / group * group);
+            s[50] = 1.0;
         }
-        // A pair out of range, or not finite, ends the vector prefix at its group.
-        s[21] = 1e9;
-        assert_eq!(run(&s, &mut q), 16);
-        s[21] = 1.0;
-        s[50] = f64::NAN;
-        assert_eq!(run(&s, &mut q), 48);
     }
 }

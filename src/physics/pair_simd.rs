@@ -201,6 +201,17 @@ unsafe fn one_column(base: *const f64, idx: *const u32, last: __m256i) -> [__m51
     }
 }
 
+/// The shortest of `lens` and the lengths of `d`, rounded down to whole groups.
+pub(super) fn whole_groups(lens: &[usize], d: [&[f64]; 3], group: usize) -> usize {
+    let n = lens
+        .iter()
+        .chain(&d.map(|c| c.len()))
+        .min()
+        .copied()
+        .unwrap_or(0);
+    n / group * group
+}
+
 /// The velocity terms of batched pairs: `dd = d . (v~_i - v~_j)` and the ids ordered
 /// (`lo`, `hi`), for the longest prefix of whole groups of eight; returns its length (the
 /// caller does the rest).
@@ -221,13 +232,8 @@ pub unsafe fn velocity_terms(
     lo: &mut [u32],
     hi: &mut [u32],
 ) -> usize {
-    let n = bi
-        .len()
-        .min(bj.len())
-        .min(dd.len())
-        .min(lo.len())
-        .min(hi.len());
-    let n = n.min(d[0].len()).min(d[1].len()).min(d[2].len()) / 8 * 8;
+    let lens = [bi.len(), bj.len(), dd.len(), lo.len(), hi.len()];
+    let n = whole_groups(&lens, d, 8);
     let base = vt.as_ptr() as *const f64;
     let last = _mm256_set1_epi32(vt.len() as i32 - 1);
     let ids = id.as_ptr() as *const i32;
@@ -283,10 +289,7 @@ pub unsafe fn cell_rows(
     out: &mut Vec<u32>,
     row_end: &mut [u32],
 ) {
-    let padded = len + SLACK;
-    assert!(nx.len() >= padded && ny.len() >= padded && nz.len() >= padded);
-    assert!(nj.len() >= padded && na <= len);
-    assert!(row_end.len() >= na);
+    check_cell_rows([nx, ny, nz], nj, len, na, row_end.len());
     // Whole groups of 16 are stored: room for every candidate plus one group.
     out.reserve(na * len + 16);
     let dst = out.as_mut_ptr();
@@ -324,6 +327,13 @@ pub unsafe fn cell_rows(
     }
     // SAFETY: slots below w were written above (capacity reserved), each a u32.
     out.set_len(w);
+}
+
+/// The buffer lengths [`cell_rows`] (and its AVX2 twin) rely on.
+pub(super) fn check_cell_rows(n: [&[f64]; 3], nj: &[u32], len: usize, na: usize, rows: usize) {
+    let padded = len + SLACK;
+    assert!(n.iter().all(|b| b.len() >= padded) && nj.len() >= padded);
+    assert!(na <= len && rows >= na);
 }
 
 /// Fixed-point pair forces `q = round(s d 2^32)` per component

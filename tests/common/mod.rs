@@ -237,18 +237,41 @@ fn scene_run(n: usize, dir: &Path, name: &str, text: &str, quiet: bool) -> (Path
     (out, report)
 }
 
-/// Runs a scene with the vector kernels on 1 rank, then with `DPD_PAR_SCALAR` on 1 and on
-/// 2 ranks, and asserts that the three final states are equal and that each run reported
-/// the kernels it used (the host's best unit, then none).
+/// Runs a scene with the vector kernels on 1 rank (and, on an AVX-512F host, once more with
+/// `DPD_PAR_VECTOR=avx2`), then with `DPD_PAR_SCALAR` on 1 and on 2 ranks, and asserts that
+/// the final states are equal and that each run reported the kernels it used.
 pub fn assert_vector_and_scalar_agree(test: &str, dir: &Path, scene: &Path, steps: &str) {
     let best = dpd_par::cpu::host_best();
-    dpd_par::cpu::report_test_path(test, &format!("{best} (the whole run) against scalar"));
+    let avx512 = dpd_par::cpu::host().avx512;
+    let what = if avx512 {
+        format!("{best} and AVX2 (the whole run) against scalar")
+    } else {
+        format!("{best} (the whole run) against scalar")
+    };
+    dpd_par::cpu::report_test_path(test, &what);
     let mut states = Vec::new();
-    for (tag, ranks, env) in [
-        ("vector", 1, &[][..]),
-        ("scalar", 1, &[("DPD_PAR_SCALAR", "1")][..]),
-        ("scalar2", 2, &[("DPD_PAR_SCALAR", "1")][..]),
-    ] {
+    let scalar = [("DPD_PAR_SCALAR", "1")];
+    let mut runs = vec![
+        ("vector", 1, &[][..], format!("vector kernels: {best}\n")),
+        (
+            "scalar",
+            1,
+            &scalar[..],
+            "vector kernels: none (DPD_PAR_SCALAR is set)\n".to_string(),
+        ),
+        (
+            "scalar2",
+            2,
+            &scalar[..],
+            "vector kernels: none (DPD_PAR_SCALAR is set)\n".to_string(),
+        ),
+    ];
+    let avx2 = [("DPD_PAR_VECTOR", "avx2")];
+    if avx512 {
+        let want = "vector kernels: AVX2 (DPD_PAR_VECTOR=avx2 on an AVX-512F host)\n";
+        runs.push(("avx2", 1, &avx2[..], want.to_string()));
+    }
+    for (tag, ranks, env, want) in runs {
         let out = dir.join(format!("{tag}.h5"));
         let args = [
             scene.to_str().unwrap(),
@@ -259,11 +282,6 @@ pub fn assert_vector_and_scalar_agree(test: &str, dir: &Path, scene: &Path, step
         ];
         let o = run_env(ranks, &args, env);
         assert!(o.status.success(), "{tag}: {}", stderr(&o));
-        let want = if env.is_empty() {
-            format!("vector kernels: {best}\n")
-        } else {
-            "vector kernels: none (DPD_PAR_SCALAR is set)\n".to_string()
-        };
         assert!(stdout(&o).contains(&want), "{tag}: {}", stdout(&o));
         states.push(final_state_bits(&out));
     }
@@ -275,6 +293,12 @@ pub fn assert_vector_and_scalar_agree(test: &str, dir: &Path, scene: &Path, step
         states[1] == states[2],
         "the scalar kernels differ on 2 ranks"
     );
+    if avx512 {
+        assert!(
+            states[3] == states[1],
+            "the AVX2 kernels change the trajectory"
+        );
+    }
 }
 
 /// Runs `scene` to step `at` on `first` ranks with a checkpoint there, then continues from

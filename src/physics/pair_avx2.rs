@@ -1,0 +1,356 @@
+//! AVX2 kernels of the DPD pair loop, four list entries (or pairs) per instruction: the
+//! force pass's stage A, velocity terms and fixed-point conversion, and the neighbour-list
+//! build's distance tests. They stand in for [`super::pair_simd`]'s AVX-512F kernels on
+//! hosts without AVX-512 and follow the same rule: the scalar code's subtractions,
+//! products and sums in the same order, then compares, so the output is the same bits
+//! whichever runs.
+//!
+//! AVX2 has no compress instruction: kept lanes move to the front by one lane permutation
+//! from a table indexed by the keep mask ([`compact::PERMUTE`] for eight 32-bit lanes,
+//! [`PERMUTE_PD`] for four 64-bit ones), and whole registers are stored.
+
+use super::pair_simd::{self, Entries, Geometry, Out, SLACK};
+#[cfg(target_arch = "x86_64")]
+use crate::compact;
+#[cfg(target_arch = "x86_64")]
+use std::arch::x86_64::*;
+
+/// True when the kernels may run ([`crate::cpu::vector`]).
+pub fn available() -> bool {
+    crate::cpu::vector().avx2
+}
+
+/// For each 4-bit mask, the order of eight 32-bit lanes that moves the set 64-bit lanes to
+/// the front (lane q of the mask is 32-bit lanes 2q and 2q + 1).
+const PERMUTE_PD: [[u32; 8]; 16] = {
+    let mut t = [[0u32; 8]; 16];
+    let mut mask = 0;
+    while mask < 16 {
+        let (mut lane, mut at) = (0, 0);
+        while lane < 4 {
+            if mask & (1 << lane) != 0 {
+                t[mask][2 * at] = 2 * lane as u32;
+                t[mask][2 * at + 1] = 2 * lane as u32 + 1;
+                at += 1;
+            }
+            lane += 1;
+        }
+        mask += 1;
+    }
+    t
+};
+
+/// The set lanes of `v` (by the 4-bit `mask`) stored from `dst` on, four slots written.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn store_kept_pd(dst: *mut f64, v: __m256d, mask: u32) {
+    let perm = _mm256_loadu_si256(PERMUTE_PD[mask as usize].as_ptr().cast());
+    let kept = _mm256_permutevar8x32_ps(_mm256_castpd_ps(v), perm);
+    _mm256_storeu_pd(dst, _mm256_castps_pd(kept));
+}
+
+/// The set lanes of the eight u32 at `src` (by the 8-bit `mask`) stored from `dst` on,
+/// eight slots written.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn store_kept_u32(dst: *mut u32, src: *const u32, mask: u32) {
+    let v = _mm256_loadu_si256(src.cast());
+    let perm = _mm256_loadu_si256(compact::PERMUTE[mask as usize].as_ptr().cast());
+    _mm256_storeu_si256(dst.cast(), _mm256_permutevar8x32_epi32(v, perm));
+}
+
+/// x, y and z of the particles at the four indices at `idx` of an array of `[f64; 3]`:
+/// four 4-wide loads (x, y, z and the next particle's x) and a transpose, or gathers when
+/// one index is `last`, the array's last (no x[n][0] after it).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn columns(base: *const f64, idx: *const u32, last: __m128i) -> [__m256d; 3] {
+    let at = _mm_loadu_si128(idx.cast());
+    if _mm_movemask_epi8(_mm_cmpeq_epi32(at, last)) != 0 {
+        let at3 = _mm_add_epi32(_mm_slli_epi32::<1>(at), at);
+        return [0usize, 1, 2].map(|c| _mm256_i32gather_pd::<8>(base.add(c), at3));
+    }
+    let row = |q: usize| _mm256_loadu_pd(base.add(3 * *idx.add(q) as usize));
+    let (r0, r1, r2, r3) = (row(0), row(1), row(2), row(3));
+    // [x0 x1 | z0 z1], [y0 y1 | . .], and the same for particles 2 and 3.
+    let (t0, t1) = (_mm256_unpacklo_pd(r0, r1), _mm256_unpackhi_pd(r0, r1));
+    let (t2, t3) = (_mm256_unpacklo_pd(r2, r3), _mm256_unpackhi_pd(r2, r3));
+    [
+        _mm256_permute2f128_pd::<0x20>(t0, t2),
+        _mm256_permute2f128_pd::<0x20>(t1, t3),
+        _mm256_permute2f128_pd::<0x31>(t0, t2),
+    ]
+}
+
+/// x of the four row owners at `idx` when every one is the first or the last of them (four
+/// list entries span at most two rows, the usual case): two broadcasts and a blend.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn owners(base: *const f64, idx: *const u32) -> Option<[__m256d; 3]> {
+    let (a, b) = (*idx, *idx.add(3));
+    let at = _mm_loadu_si128(idx.cast());
+    let on_a = _mm_cmpeq_epi32(at, _mm_set1_epi32(a as i32));
+    let on_b = _mm_cmpeq_epi32(at, _mm_set1_epi32(b as i32));
+    if _mm_movemask_ps(_mm_castsi128_ps(_mm_or_si128(on_a, on_b))) != 0xf {
+        return None;
+    }
+    let pick_a = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(on_a));
+    let (pa, pb) = (base.add(3 * a as usize), base.add(3 * b as usize));
+    Some([0usize, 1, 2].map(|c| {
+        _mm256_blendv_pd(
+            _mm256_set1_pd(*pb.add(c)),
+            _mm256_set1_pd(*pa.add(c)),
+            pick_a,
+        )
+    }))
+}
+
+/// Stage A over list entries `k..end` while the batch has room for a group of 8 more:
+/// appends the pairs with |d|^2 < rc2, in list order; [`super::pair_simd::fill`] on AVX2.
+/// Returns the next entry and the new fill.
+///
+/// # Safety
+/// The CPU must have AVX2; every list index must be below `x.len()` < 2^31 / 3; the `out`
+/// arrays must be at least `cap` long.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,popcnt")]
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn fill(
+    e: &Entries,
+    x: &[[f64; 3]],
+    g: &Geometry,
+    mut k: usize,
+    end: usize,
+    mut m: usize,
+    cap: usize,
+    out: &mut Out,
+) -> (usize, usize) {
+    let len = out.i.len().min(out.j.len()).min(out.dx.len());
+    let len = len.min(out.dy.len()).min(out.dz.len()).min(out.r2.len());
+    assert!(len >= cap && e.i.len() >= end + SLACK && e.j.len() >= end + SLACK);
+    let base = x.as_ptr() as *const f64;
+    let rc2 = _mm256_set1_pd(g.rc2);
+    let half = g.bx.half().map(|h| _mm256_set1_pd(h));
+    let neg_half = g.bx.half().map(|h| _mm256_set1_pd(-h));
+    let length = g.bx.length.map(|l| _mm256_set1_pd(l));
+    let last = _mm_set1_epi32(x.len() as i32 - 1);
+    while k < end && m + 8 <= cap {
+        let left = end - k;
+        let lanes: u32 = if left >= 8 { 0xff } else { (1 << left) - 1 };
+        let (ip, jp) = (e.i.as_ptr().add(k), e.j.as_ptr().add(k));
+        let (start, mut kept) = (m, 0u32);
+        for h in 0..2 {
+            let (ih, jh) = (ip.add(4 * h), jp.add(4 * h));
+            let xi = match owners(base, ih) {
+                Some(xi) => xi,
+                None => columns(base, ih, last),
+            };
+            let xj = columns(base, jh, last);
+            // min_image: (d - [d > L/2] L) + [d < -L/2] L.
+            let d = [0usize, 1, 2].map(|c| {
+                let d = _mm256_sub_pd(xi[c], xj[c]);
+                let up = _mm256_cmp_pd::<_CMP_GT_OQ>(d, half[c]);
+                let down = _mm256_cmp_pd::<_CMP_LT_OQ>(d, neg_half[c]);
+                _mm256_add_pd(
+                    _mm256_sub_pd(d, _mm256_and_pd(up, length[c])),
+                    _mm256_and_pd(down, length[c]),
+                )
+            });
+            let r2 = _mm256_add_pd(
+                _mm256_add_pd(_mm256_mul_pd(d[0], d[0]), _mm256_mul_pd(d[1], d[1])),
+                _mm256_mul_pd(d[2], d[2]),
+            );
+            let hit = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(r2, rc2)) as u32
+                & (lanes >> (4 * h))
+                & 0xf;
+            for (o, v) in [&mut *out.dx, &mut *out.dy, &mut *out.dz, &mut *out.r2]
+                .into_iter()
+                .zip([d[0], d[1], d[2], r2])
+            {
+                store_kept_pd(o.as_mut_ptr().add(m), v, hit);
+            }
+            m += hit.count_ones() as usize;
+            kept |= hit << (4 * h);
+        }
+        store_kept_u32(out.i.as_mut_ptr().add(start), ip, kept);
+        store_kept_u32(out.j.as_mut_ptr().add(start), jp, kept);
+        k += 8;
+    }
+    (k.min(end), m)
+}
+
+/// The velocity terms of batched pairs, [`super::pair_simd::velocity_terms`] on AVX2:
+/// `dd = d . (v~_i - v~_j)` and the ids ordered (`lo`, `hi`), for the longest prefix of whole
+/// groups of eight; returns its length (the caller does the rest).
+///
+/// # Safety
+/// The CPU must have AVX2; every `bi`/`bj` must be below `vt.len()` and `id.len()`, and
+/// those below 2^31 / 3.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,popcnt")]
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn velocity_terms(
+    bi: &[u32],
+    bj: &[u32],
+    d: [&[f64]; 3],
+    vt: &[[f64; 3]],
+    id: &[u32],
+    dd: &mut [f64],
+    lo: &mut [u32],
+    hi: &mut [u32],
+) -> usize {
+    let lens = [bi.len(), bj.len(), dd.len(), lo.len(), hi.len()];
+    let n = pair_simd::whole_groups(&lens, d, 8);
+    let base = vt.as_ptr() as *const f64;
+    let last = _mm_set1_epi32(vt.len() as i32 - 1);
+    let ids = id.as_ptr() as *const i32;
+    let mut k = 0;
+    while k < n {
+        for h in [0, 4] {
+            let (ip, jp) = (bi.as_ptr().add(k + h), bj.as_ptr().add(k + h));
+            let (vi, vj) = (columns(base, ip, last), columns(base, jp, last));
+            let dv = [0usize, 1, 2].map(|c| _mm256_sub_pd(vi[c], vj[c]));
+            let dc = [0usize, 1, 2].map(|c| _mm256_loadu_pd(d[c].as_ptr().add(k + h)));
+            let s = _mm256_add_pd(
+                _mm256_add_pd(_mm256_mul_pd(dc[0], dv[0]), _mm256_mul_pd(dc[1], dv[1])),
+                _mm256_mul_pd(dc[2], dv[2]),
+            );
+            _mm256_storeu_pd(dd.as_mut_ptr().add(k + h), s);
+        }
+        let iv = _mm256_loadu_si256(bi.as_ptr().add(k).cast());
+        let jv = _mm256_loadu_si256(bj.as_ptr().add(k).cast());
+        let idi = _mm256_i32gather_epi32::<4>(ids, iv);
+        let idj = _mm256_i32gather_epi32::<4>(ids, jv);
+        _mm256_storeu_si256(lo.as_mut_ptr().add(k).cast(), _mm256_min_epu32(idi, idj));
+        _mm256_storeu_si256(hi.as_mut_ptr().add(k).cast(), _mm256_max_epu32(idi, idj));
+        k += 8;
+    }
+    n
+}
+
+/// [`super::pair_simd::fixed_forces`] on AVX2: `q = round(s d 2^32)` per component for the
+/// longest prefix of whole groups of four whose components are all below `limit` in
+/// magnitude; returns its length.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+pub unsafe fn fixed_forces(
+    s: &[f64],
+    d: [&[f64]; 3],
+    q: [&mut [i64]; 3],
+    scale: f64,
+    magic: f64,
+    limit: f64,
+) -> usize {
+    let n = s.len().min(d[0].len()).min(d[1].len()).min(d[2].len());
+    let n = n.min(q[0].len()).min(q[1].len()).min(q[2].len()) / 4 * 4;
+    let (scale, magic_f) = (_mm256_set1_pd(scale), _mm256_set1_pd(magic));
+    let magic_i = _mm256_set1_epi64x(magic.to_bits() as i64);
+    let limit = _mm256_set1_pd(limit);
+    let sign = _mm256_set1_pd(-0.0);
+    let mut k = 0;
+    while k < n {
+        let sv = _mm256_loadu_pd(s.as_ptr().add(k));
+        let f = [0usize, 1, 2].map(|c| _mm256_mul_pd(sv, _mm256_loadu_pd(d[c].as_ptr().add(k))));
+        // |f| < limit on every lane (false for NaN).
+        let ok = f.iter().fold(0xf, |m, &v| {
+            let below = _mm256_cmp_pd::<_CMP_LT_OQ>(_mm256_andnot_pd(sign, v), limit);
+            m & _mm256_movemask_pd(below)
+        });
+        if ok != 0xf {
+            break;
+        }
+        for c in 0..3 {
+            let t = _mm256_add_pd(_mm256_mul_pd(f[c], scale), magic_f);
+            _mm256_storeu_si256(
+                q[c].as_mut_ptr().add(k).cast(),
+                _mm256_sub_epi64(_mm256_castpd_si256(t), magic_i),
+            );
+        }
+        k += 4;
+    }
+    k
+}
+
+/// One cell of the neighbour-list build, [`super::pair_simd::cell_rows`] on AVX2 (the same
+/// buffers, padding and result).
+///
+/// # Safety
+/// The CPU must have AVX2; the four buffers must have the same length, at least na.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,popcnt")]
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn cell_rows(
+    nx: &[f64],
+    ny: &[f64],
+    nz: &[f64],
+    nj: &[u32],
+    len: usize,
+    na: usize,
+    own_pairs: bool,
+    bound: f64,
+    out: &mut Vec<u32>,
+    row_end: &mut [u32],
+) {
+    pair_simd::check_cell_rows([nx, ny, nz], nj, len, na, row_end.len());
+    // Whole groups of 8 are stored: room for every candidate plus one group.
+    out.reserve(na * len + 16);
+    let dst = out.as_mut_ptr();
+    let mut w = out.len();
+    let bound = _mm256_set1_pd(bound);
+    for ia in 0..na {
+        let (xi, yi, zi) = (
+            _mm256_set1_pd(nx[ia]),
+            _mm256_set1_pd(ny[ia]),
+            _mm256_set1_pd(nz[ia]),
+        );
+        let mut k = if own_pairs { ia + 1 } else { na };
+        while k < len {
+            let left = len - k;
+            let lanes: u32 = if left >= 8 { 0xff } else { (1 << left) - 1 };
+            let mut hit = 0;
+            for h in [0, 4] {
+                let load = |b: &[f64]| _mm256_loadu_pd(b.as_ptr().add(k + h));
+                let (dx, dy, dz) = (
+                    _mm256_sub_pd(xi, load(nx)),
+                    _mm256_sub_pd(yi, load(ny)),
+                    _mm256_sub_pd(zi, load(nz)),
+                );
+                let r2 = _mm256_add_pd(
+                    _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)),
+                    _mm256_mul_pd(dz, dz),
+                );
+                hit |= (_mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(r2, bound)) as u32) << h;
+            }
+            hit &= lanes;
+            store_kept_u32(dst.add(w), nj.as_ptr().add(k), hit);
+            w += hit.count_ones() as usize;
+            k += 8;
+        }
+        row_end[ia] = w as u32;
+    }
+    // SAFETY: slots below w were written above (capacity reserved), each a u32.
+    out.set_len(w);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn f64_lane_table_moves_kept_lanes_to_the_front() {
+        for mask in 0..16usize {
+            let kept: Vec<u32> = (0..4).filter(|q| mask & (1 << q) != 0).collect();
+            for (at, &q) in kept.iter().enumerate() {
+                assert_eq!(PERMUTE_PD[mask][2 * at], 2 * q);
+                assert_eq!(PERMUTE_PD[mask][2 * at + 1], 2 * q + 1);
+            }
+        }
+    }
+}
