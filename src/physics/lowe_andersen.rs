@@ -32,7 +32,8 @@
 //! of the cell columns a rank is responsible for.
 
 use super::pair::{PairBatch, PairForce};
-use super::pair_loop::{fixed_forces_prefix, fixed_pair_force, Overflow, PairTables};
+use super::pair_avx2;
+use super::pair_loop::{fixed_forces_with, fixed_pair_force, Kernels, Overflow, PairTables};
 use super::pair_simd::{self, SLACK};
 use crate::domain::SimBox;
 use crate::particles::counting_order;
@@ -216,8 +217,8 @@ pub struct LaWork {
     xs: [Vec<f64>; 3],
     /// Some entry has 1/m = 0.
     any_frozen: bool,
-    /// Skip the vector passes (tests compare both).
-    scalar_only: bool,
+    /// Kernels to run instead of the host's best (tests compare each with scalar).
+    kernels_override: Option<Kernels>,
     /// One block's candidates (entry, entry), cell pair by cell pair; only a prefix is
     /// valid.
     cand_i: Vec<u32>,
@@ -262,34 +263,29 @@ fn select_chunk(
     xs: &[Vec<f64>; 3],
     l: [f64; 3],
     rc2: f64,
-    simd: bool,
+    kernels: Kernels,
     pairs: &mut Vec<[u32; 2]>,
     shifts: &mut Vec<u8>,
     f: &mut ForceBatch,
 ) {
     let from = pairs.len();
     let [dx, dy, dz] = &mut f.d;
-    let done = if simd {
-        // SAFETY: AVX-512F was detected; list entries index `xs`, which is padded, and are
+    let done = match kernels {
+        // SAFETY: the unit was detected; list entries index `xs` (padded) and are
         // below 2^31; the batch arrays hold a chunk plus SLACK.
         #[cfg(target_arch = "x86_64")]
-        unsafe {
+        Kernels::Avx512 => unsafe {
             let xs = [&xs[0][..], &xs[1][..], &xs[2][..]];
-            pair_simd::la_select(
-                chunk,
-                xs,
-                l,
-                rc2,
-                pairs,
-                shifts,
-                [&mut dx[..], &mut dy[..], &mut dz[..]],
-                &mut f.r2[..],
-            )
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        0
-    } else {
-        0
+            let d = [&mut dx[..], &mut dy[..], &mut dz[..]];
+            pair_simd::la_select(chunk, xs, l, rc2, pairs, shifts, d, &mut f.r2[..])
+        },
+        #[cfg(target_arch = "x86_64")]
+        Kernels::Avx2 => unsafe {
+            let xs = [&xs[0][..], &xs[1][..], &xs[2][..]];
+            let d = [&mut dx[..], &mut dy[..], &mut dz[..]];
+            pair_avx2::la_select(chunk, xs, l, rc2, pairs, shifts, d, &mut f.r2[..])
+        },
+        _ => 0,
     };
     let h = l.map(|v| 0.5 * v);
     let [x, y, z] = xs;
@@ -315,7 +311,7 @@ fn chunk_forces<F: PairForce>(
     force: &F,
     tables: &PairTables,
     pairs: &[[u32; 2]],
-    simd: bool,
+    kernels: Kernels,
     id: &[u32],
     species: &[u16],
     f: &mut ForceBatch,
@@ -352,15 +348,12 @@ fn chunk_forces<F: PairForce>(
     };
     force.f_over_r_batch(&batch, &mut f.noise[..n], &mut f.out[..n]);
     let [qx, qy, qz] = &mut f.q;
-    let exact = if simd {
-        fixed_forces_prefix(
-            &f.out[..n],
-            [dx, dy, dz],
-            [&mut qx[..n], &mut qy[..n], &mut qz[..n]],
-        )
-    } else {
-        0
-    };
+    let exact = fixed_forces_with(
+        kernels,
+        &f.out[..n],
+        [dx, dy, dz],
+        [&mut qx[..n], &mut qy[..n], &mut qz[..n]],
+    );
     for (k, &[lo, hi]) in pairs.iter().enumerate() {
         let (lo, hi) = (lo as usize, hi as usize);
         let q = if k < exact {
@@ -398,6 +391,14 @@ impl LaWork {
     /// Number of entries (copies).
     pub fn entries(&self) -> usize {
         self.src.len()
+    }
+
+    /// The kernel set of the list build and the select: the vector ones index with i32.
+    fn kernels(&self) -> Kernels {
+        if self.entries() >= 1 << 31 {
+            return Kernels::Scalar;
+        }
+        self.kernels_override.unwrap_or_else(Kernels::detect)
     }
 
     /// At a rebuild: sorts the offered copies by (cell, id) and gathers their state.
@@ -548,14 +549,19 @@ impl LaWork {
         // need a minimum-image shift.
         let wraps =
             corner[1] + 1 == ny || corner[2] + 1 == nz || self.c0 + corner[0] + 1 >= self.nx;
-        let simd = !self.scalar_only && pair_simd::available();
-        let m = if simd {
-            // SAFETY: AVX-512F was detected; xs is padded; the candidate arrays hold every
+        let kernels = self.kernels();
+        let m = if kernels != Kernels::Scalar {
+            let candidates = if kernels == Kernels::Avx512 {
+                pair_simd::la_block_candidates
+            } else {
+                pair_avx2::la_block_candidates
+            };
+            // SAFETY: the unit was detected; xs is padded; the candidate arrays hold every
             // combination plus 16.
             #[cfg(target_arch = "x86_64")]
             unsafe {
                 let xs = [&self.xs[0][..], &self.xs[1][..], &self.xs[2][..]];
-                pair_simd::la_block_candidates(
+                candidates(
                     xs,
                     &cells,
                     &BLOCK_PAIRS,
@@ -596,11 +602,16 @@ impl LaWork {
         // Pass 2: canonical orientation (lower id first), frozen-frozen pairs dropped.
         let (id, inv_m) = (&self.id[..], &self.inv_m[..]);
         let (ci, cj) = (&self.cand_i[..m], &self.cand_j[..m]);
-        let done = if simd {
-            // SAFETY: AVX-512F was detected; candidates index the entries.
+        let done = if kernels != Kernels::Scalar {
+            let orient = if kernels == Kernels::Avx512 {
+                pair_simd::la_orient
+            } else {
+                pair_avx2::la_orient
+            };
+            // SAFETY: the unit was detected; candidates index the entries (below 2^31).
             #[cfg(target_arch = "x86_64")]
             unsafe {
-                pair_simd::la_orient(ci, cj, id, inv_m, self.any_frozen, &mut self.list)
+                orient(ci, cj, id, inv_m, self.any_frozen, &mut self.list)
             }
             #[cfg(not(target_arch = "x86_64"))]
             0
@@ -637,7 +648,7 @@ impl LaWork {
         self.shifts.clear();
         self.acc.clear();
         self.acc.resize(self.entries(), [0; 3]);
-        let simd = !self.scalar_only && pair_simd::available() && self.entries() < (1 << 31);
+        let kernels = self.kernels();
         let f = &mut self.force_batch;
         for v in [&mut f.r2, &mut f.dd, &mut f.a, &mut f.out, &mut f.noise] {
             v.resize(CHUNK + SLACK, 0.0);
@@ -661,7 +672,7 @@ impl LaWork {
                     &self.xs,
                     l,
                     rc2,
-                    simd,
+                    kernels,
                     &mut self.pairs,
                     &mut self.shifts,
                     &mut self.force_batch,
@@ -670,7 +681,7 @@ impl LaWork {
                     force,
                     tables,
                     &self.pairs[from..],
-                    simd,
+                    kernels,
                     &self.id,
                     &self.species,
                     &mut self.force_batch,
@@ -919,9 +930,14 @@ mod tests {
     /// minimum image's bits, forces summing to zero exactly, momentum exact to round-off.
     #[test]
     fn vector_pair_search_and_forces_equal_scalar_with_frozen_entries() {
-        let test = "lowe_andersen::vector_pair_search_and_forces_equal_scalar";
-        if !crate::cpu::avx512_test(test) {
-            return;
+        let v =
+            crate::cpu::vector_test("lowe_andersen::vector_pair_search_and_forces_equal_scalar");
+        let mut sets = vec![Kernels::Scalar];
+        if v.avx512 {
+            sets.push(Kernels::Avx512);
+        }
+        if v.avx2 {
+            sets.push(Kernels::Avx2);
         }
         let bx = SimBox::new([6.0, 6.0, 7.0]);
         let g = LaGrid::new(&bx, 1.3).unwrap();
@@ -944,9 +960,9 @@ mod tests {
             })
             .collect();
         let mut found = Vec::new();
-        for scalar_only in [false, true] {
+        for &set in &sets {
             let mut w = LaWork {
-                scalar_only,
+                kernels_override: Some(set),
                 ..Default::default()
             };
             w.fill(0, 4, g.n, &copies, |s| {
@@ -967,10 +983,12 @@ mod tests {
             ));
         }
         assert!(found[0].1.len() > 300);
-        assert!(
-            found[0] == found[1],
-            "vector and scalar list build, select or forces differ"
-        );
+        for (set, got) in sets.iter().zip(&found).skip(1) {
+            assert!(
+                *got == found[0],
+                "{set:?} and scalar list build, select or forces differ"
+            );
+        }
     }
 
     #[test]

@@ -1,6 +1,7 @@
-//! AVX2 kernels of the DPD pair loop, four list entries (or pairs) per instruction: the
-//! force pass's stage A, velocity terms and fixed-point conversion, and the neighbour-list
-//! build's distance tests. They stand in for [`super::pair_simd`]'s AVX-512F kernels on
+//! AVX2 kernels of the pair loops, four list entries (or pairs, or candidates) per
+//! instruction: the force pass's stage A, velocity terms and fixed-point conversion, the
+//! neighbour-list build's distance tests, and the Lowe-Andersen list build (both passes)
+//! and per-step select. They stand in for [`super::pair_simd`]'s AVX-512F kernels on
 //! hosts without AVX-512 and follow the same rule: the scalar code's subtractions,
 //! products and sums in the same order, then compares, so the output is the same bits
 //! whichever runs.
@@ -221,10 +222,28 @@ pub unsafe fn velocity_terms(
             );
             _mm256_storeu_pd(dd.as_mut_ptr().add(k + h), s);
         }
-        let iv = _mm256_loadu_si256(bi.as_ptr().add(k).cast());
-        let jv = _mm256_loadu_si256(bj.as_ptr().add(k).cast());
-        let idi = _mm256_i32gather_epi32::<4>(ids, iv);
-        let idj = _mm256_i32gather_epi32::<4>(ids, jv);
+        // Scalar loads: faster than gathers on the AVX2 hosts measured (AMD Zen 3).
+        let at = |b: &[u32], q: usize| *ids.add(*b.get_unchecked(k + q) as usize);
+        let idi = _mm256_setr_epi32(
+            at(bi, 0),
+            at(bi, 1),
+            at(bi, 2),
+            at(bi, 3),
+            at(bi, 4),
+            at(bi, 5),
+            at(bi, 6),
+            at(bi, 7),
+        );
+        let idj = _mm256_setr_epi32(
+            at(bj, 0),
+            at(bj, 1),
+            at(bj, 2),
+            at(bj, 3),
+            at(bj, 4),
+            at(bj, 5),
+            at(bj, 6),
+            at(bj, 7),
+        );
         _mm256_storeu_si256(lo.as_mut_ptr().add(k).cast(), _mm256_min_epu32(idi, idj));
         _mm256_storeu_si256(hi.as_mut_ptr().add(k).cast(), _mm256_max_epu32(idi, idj));
         k += 8;
@@ -337,6 +356,267 @@ pub unsafe fn cell_rows(
     }
     // SAFETY: slots below w were written above (capacity reserved), each a u32.
     out.set_len(w);
+}
+
+/// Four lanes of [`crate::physics::lowe_andersen::min_image_axis`]: d + s with s = -L above
+/// L/2, +L below -L/2, +0 else, and the lanes shifted each way.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn min_image_axis(d: __m256d, l: f64) -> (__m256d, __m256d, __m256d) {
+    let half = _mm256_set1_pd(0.5 * l);
+    let above = _mm256_cmp_pd::<_CMP_GT_OQ>(d, half);
+    let below = _mm256_cmp_pd::<_CMP_LT_OQ>(d, _mm256_set1_pd(-(0.5 * l)));
+    let s = _mm256_or_pd(
+        _mm256_and_pd(above, _mm256_set1_pd(-l)),
+        _mm256_and_pd(below, _mm256_set1_pd(l)),
+    );
+    (_mm256_add_pd(d, s), above, below)
+}
+
+/// [`super::pair_simd::la_select`] on AVX2, four pairs at a time: per pair [lo, hi] the
+/// minimum-image d and r^2; those with 0 < r^2 < rc2 appended to `pairs` with their shift
+/// codes, their d and r^2 written to `d` and `r2` from slot 0. Returns the prefix of `list`
+/// done (a multiple of 4).
+///
+/// # Safety
+/// The CPU must have AVX2; list entries index `xs` and are below 2^31; `d` and `r2` hold
+/// the prefix plus [`SLACK`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,popcnt")]
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn la_select(
+    list: &[[u32; 2]],
+    xs: [&[f64]; 3],
+    length: [f64; 3],
+    rc2: f64,
+    pairs: &mut Vec<[u32; 2]>,
+    codes: &mut Vec<u8>,
+    d: [&mut [f64]; 3],
+    r2: &mut [f64],
+) -> usize {
+    let n = list.len() / 4 * 4;
+    assert!(d.iter().all(|a| a.len() >= n + SLACK) && r2.len() >= n + SLACK);
+    pairs.reserve(n + SLACK);
+    codes.reserve(n + SLACK);
+    let (mut w, start) = (pairs.len(), pairs.len());
+    assert_eq!(w, codes.len());
+    let rc2v = _mm256_set1_pd(rc2);
+    let zero = _mm256_setzero_pd();
+    let [dx, dy, dz] = d;
+    let mut k = 0;
+    while k < n {
+        let pv = _mm256_loadu_si256(list.as_ptr().add(k).cast());
+        let p = list.as_ptr().add(k);
+        let (lo, hi) = (
+            [0, 1, 2, 3].map(|q| (*p.add(q))[0]),
+            [0, 1, 2, 3].map(|q| (*p.add(q))[1]),
+        );
+        let mut code = [0u8; 4];
+        let dv = [0usize, 1, 2].map(|a| {
+            // Scalar loads: faster than gathers, and than rows of [x, y, z] and a
+            // transpose, on the AVX2 host measured (AMD Zen 3).
+            let x = xs[a].as_ptr();
+            let four = |e: [u32; 4]| {
+                let at = |q: usize| *x.add(e[q] as usize);
+                _mm256_setr_pd(at(0), at(1), at(2), at(3))
+            };
+            let (d, above, below) = min_image_axis(_mm256_sub_pd(four(lo), four(hi)), length[a]);
+            let (up, down) = (_mm256_movemask_pd(above), _mm256_movemask_pd(below));
+            for (q, c) in code.iter_mut().enumerate() {
+                *c |= (((((up >> q) & 1) * 3) | (((down >> q) & 1) * 2)) as u8) << (2 * a);
+            }
+            d
+        });
+        // (dx^2 + dy^2) + dz^2, the scalar order.
+        let r = _mm256_add_pd(
+            _mm256_add_pd(_mm256_mul_pd(dv[0], dv[0]), _mm256_mul_pd(dv[1], dv[1])),
+            _mm256_mul_pd(dv[2], dv[2]),
+        );
+        let keep = _mm256_movemask_pd(_mm256_and_pd(
+            _mm256_cmp_pd::<_CMP_LT_OQ>(r, rc2v),
+            _mm256_cmp_pd::<_CMP_GT_OQ>(r, zero),
+        )) as u32;
+        store_kept_pd(
+            pairs.as_mut_ptr().add(w).cast(),
+            _mm256_castsi256_pd(pv),
+            keep,
+        );
+        let (cp, o) = (codes.as_mut_ptr(), w - start);
+        let mut c = w;
+        for (q, &v) in code.iter().enumerate() {
+            *cp.add(c) = v;
+            c += ((keep >> q) & 1) as usize;
+        }
+        for (out, v) in [&mut *dx, &mut *dy, &mut *dz, &mut *r2]
+            .into_iter()
+            .zip([dv[0], dv[1], dv[2], r])
+        {
+            store_kept_pd(out.as_mut_ptr().add(o), v, keep);
+        }
+        w += keep.count_ones() as usize;
+        k += 4;
+    }
+    // SAFETY: every slot below w was written above, within the reserved capacity.
+    pairs.set_len(w);
+    codes.set_len(w);
+    n
+}
+
+/// [`super::pair_simd::la_block_candidates`] on AVX2 (the same arguments and result).
+///
+/// # Safety
+/// The CPU must have AVX2; `xs` padded by [`SLACK`]; `cand_i` and `cand_j` hold every
+/// combination plus 16.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,popcnt")]
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn la_block_candidates(
+    xs: [&[f64]; 3],
+    cells: &[(usize, usize); 8],
+    pairs: &[(usize, usize); 14],
+    length: [f64; 3],
+    reach2: f64,
+    wraps: bool,
+    cand_i: &mut [u32],
+    cand_j: &mut [u32],
+) -> usize {
+    if wraps {
+        block_candidates::<true>(xs, cells, pairs, length, reach2, cand_i, cand_j)
+    } else {
+        block_candidates::<false>(xs, cells, pairs, length, reach2, cand_i, cand_j)
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,popcnt")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn block_candidates<const WRAP: bool>(
+    xs: [&[f64]; 3],
+    cells: &[(usize, usize); 8],
+    pairs: &[(usize, usize); 14],
+    length: [f64; 3],
+    reach2: f64,
+    cand_i: &mut [u32],
+    cand_j: &mut [u32],
+) -> usize {
+    pair_simd::check_block(xs, cells, pairs, cand_i.len().min(cand_j.len()));
+    let reach = _mm256_set1_pd(reach2);
+    let iota = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    let mut m = 0;
+    for &(a, b) in pairs {
+        let (a0, a1) = cells[a];
+        let (b0, b1) = cells[b];
+        for i in a0..a1 {
+            let xi = [0, 1, 2].map(|k| _mm256_set1_pd(xs[k][i]));
+            let iv = _mm256_set1_epi32(i as i32);
+            let mut j = if a == b { i + 1 } else { b0 };
+            while j < b1 {
+                let left = b1 - j;
+                let valid: u32 = if left >= 8 { 0xff } else { (1 << left) - 1 };
+                let mut keep = 0;
+                for h in [0, 4] {
+                    let mut r2 = _mm256_setzero_pd();
+                    for k in 0..3 {
+                        let mut d =
+                            _mm256_sub_pd(xi[k], _mm256_loadu_pd(xs[k].as_ptr().add(j + h)));
+                        if WRAP {
+                            d = min_image_axis(d, length[k]).0;
+                        }
+                        r2 = if k == 0 {
+                            _mm256_mul_pd(d, d)
+                        } else {
+                            _mm256_add_pd(r2, _mm256_mul_pd(d, d))
+                        };
+                    }
+                    let hit = _mm256_cmp_pd::<_CMP_LT_OQ>(r2, reach);
+                    keep |= (_mm256_movemask_pd(hit) as u32) << h;
+                }
+                keep &= valid;
+                let jv = _mm256_add_epi32(_mm256_set1_epi32(j as i32), iota);
+                let perm = _mm256_loadu_si256(compact::PERMUTE[keep as usize].as_ptr().cast());
+                _mm256_storeu_si256(
+                    cand_j.as_mut_ptr().add(m).cast(),
+                    _mm256_permutevar8x32_epi32(jv, perm),
+                );
+                _mm256_storeu_si256(cand_i.as_mut_ptr().add(m).cast(), iv);
+                m += keep.count_ones() as usize;
+                j += 8;
+            }
+        }
+    }
+    m
+}
+
+/// [`super::pair_simd::la_orient`] on AVX2, four candidates at a time: each (i, j) as [lo,
+/// hi] with the lower id first, appended to `list` unless both are frozen (tested only when
+/// `any_frozen`). Returns the prefix done (a multiple of 4).
+///
+/// # Safety
+/// The CPU must have AVX2; candidates index `id` and `inv_m`, and are below 2^31.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,popcnt")]
+pub unsafe fn la_orient(
+    cand_i: &[u32],
+    cand_j: &[u32],
+    id: &[u32],
+    inv_m: &[f64],
+    any_frozen: bool,
+    list: &mut Vec<[u32; 2]>,
+) -> usize {
+    let n = cand_i.len().min(cand_j.len()) / 4 * 4;
+    let top = cand_i[..n]
+        .iter()
+        .chain(&cand_j[..n])
+        .max()
+        .map_or(0, |&m| m as usize);
+    assert!(n == 0 || (id.len() > top && inv_m.len() > top));
+    list.reserve(n + SLACK);
+    let mut w = list.len();
+    let zero = _mm256_setzero_pd();
+    // Unsigned order by signed compares: both sides offset by 2^31.
+    let flip = _mm_set1_epi32(i32::MIN);
+    let ids = id.as_ptr() as *const i32;
+    let mut k = 0;
+    while k < n {
+        let iv = _mm_loadu_si128(cand_i.as_ptr().add(k).cast());
+        let jv = _mm_loadu_si128(cand_j.as_ptr().add(k).cast());
+        let (idi, idj) = (
+            _mm_i32gather_epi32::<4>(ids, iv),
+            _mm_i32gather_epi32::<4>(ids, jv),
+        );
+        let swap = _mm_cmpgt_epi32(_mm_xor_si128(idi, flip), _mm_xor_si128(idj, flip));
+        let swap = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(swap));
+        let (i64v, j64v) = (
+            _mm256_castsi256_pd(_mm256_cvtepu32_epi64(iv)),
+            _mm256_castsi256_pd(_mm256_cvtepu32_epi64(jv)),
+        );
+        let (lo, hi) = (
+            _mm256_castpd_si256(_mm256_blendv_pd(i64v, j64v, swap)),
+            _mm256_castpd_si256(_mm256_blendv_pd(j64v, i64v, swap)),
+        );
+        let keep = if any_frozen {
+            let im = _mm256_add_pd(
+                _mm256_i32gather_pd::<8>(inv_m.as_ptr(), iv),
+                _mm256_i32gather_pd::<8>(inv_m.as_ptr(), jv),
+            );
+            _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_NEQ_UQ>(im, zero)) as u32
+        } else {
+            0xf
+        };
+        // [lo, hi] as two u32, lo at the lower address.
+        let pair = _mm256_or_si256(lo, _mm256_slli_epi64::<32>(hi));
+        store_kept_pd(
+            list.as_mut_ptr().add(w).cast(),
+            _mm256_castsi256_pd(pair),
+            keep,
+        );
+        w += keep.count_ones() as usize;
+        k += 4;
+    }
+    // SAFETY: every slot below w was written above, within the reserved capacity.
+    list.set_len(w);
+    n
 }
 
 #[cfg(test)]

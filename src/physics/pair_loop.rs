@@ -59,7 +59,7 @@ pub fn fixed_forces_prefix(s: &[f64], d: [&[f64]; 3], q: [&mut [i64]; 3]) -> usi
 }
 
 #[inline(always)]
-fn fixed_forces_with(kernels: Kernels, s: &[f64], d: [&[f64]; 3], q: [&mut [i64]; 3]) -> usize {
+pub fn fixed_forces_with(kernels: Kernels, s: &[f64], d: [&[f64]; 3], q: [&mut [i64]; 3]) -> usize {
     #[cfg(target_arch = "x86_64")]
     match kernels {
         // SAFETY: the unit was detected.

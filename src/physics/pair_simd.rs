@@ -543,13 +543,7 @@ unsafe fn block_candidates<const WRAP: bool>(
     cand_i: &mut [u32],
     cand_j: &mut [u32],
 ) -> usize {
-    let room: usize = pairs
-        .iter()
-        .map(|&(a, b)| (cells[a].1 - cells[a].0) * (cells[b].1 - cells[b].0))
-        .sum();
-    let top = cells.iter().map(|c| c.1).max().unwrap_or(0);
-    assert!(cand_i.len() >= room + 16 && cand_j.len() >= room + 16);
-    assert!(xs.iter().all(|a| a.len() >= top + SLACK));
+    check_block(xs, cells, pairs, cand_i.len().min(cand_j.len()));
     let zero = _mm512_setzero_pd();
     let mi = MinImage::new(length);
     let reach = _mm512_set1_pd(reach2);
@@ -590,6 +584,23 @@ unsafe fn block_candidates<const WRAP: bool>(
         }
     }
     m
+}
+
+/// The lengths the block kernels (and their AVX2 twins) rely on: room for every
+/// combination plus 16, and `xs` padded past the block's last entry.
+pub(super) fn check_block(
+    xs: [&[f64]; 3],
+    cells: &[(usize, usize); 8],
+    pairs: &[(usize, usize); 14],
+    room: usize,
+) {
+    let need: usize = pairs
+        .iter()
+        .map(|&(a, b)| (cells[a].1 - cells[a].0) * (cells[b].1 - cells[b].0))
+        .sum();
+    let top = cells.iter().map(|c| c.1).max().unwrap_or(0);
+    assert!(room >= need + 16);
+    assert!(xs.iter().all(|a| a.len() >= top + SLACK));
 }
 
 /// Pass 2 of the Lowe-Andersen list build on the longest prefix of the candidates that is a
