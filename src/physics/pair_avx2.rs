@@ -412,7 +412,8 @@ pub unsafe fn la_select(
             [0, 1, 2, 3].map(|q| (*p.add(q))[0]),
             [0, 1, 2, 3].map(|q| (*p.add(q))[1]),
         );
-        let mut code = [0u8; 4];
+        // Per lane the shift code, 3 (-L) or 2 (+L) at bits 2a of axis a, as an integer.
+        let mut code = _mm256_setzero_pd();
         let dv = [0usize, 1, 2].map(|a| {
             // Scalar loads: faster than gathers, and than rows of [x, y, z] and a
             // transpose, on the AVX2 host measured (AMD Zen 3).
@@ -422,10 +423,9 @@ pub unsafe fn la_select(
                 _mm256_setr_pd(at(0), at(1), at(2), at(3))
             };
             let (d, above, below) = min_image_axis(_mm256_sub_pd(four(lo), four(hi)), length[a]);
-            let (up, down) = (_mm256_movemask_pd(above), _mm256_movemask_pd(below));
-            for (q, c) in code.iter_mut().enumerate() {
-                *c |= (((((up >> q) & 1) * 3) | (((down >> q) & 1) * 2)) as u8) << (2 * a);
-            }
+            let bits = |c: i64| _mm256_castsi256_pd(_mm256_set1_epi64x(c << (2 * a)));
+            code = _mm256_or_pd(code, _mm256_and_pd(above, bits(3)));
+            code = _mm256_or_pd(code, _mm256_and_pd(below, bits(2)));
             d
         });
         // (dx^2 + dy^2) + dz^2, the scalar order.
@@ -442,11 +442,13 @@ pub unsafe fn la_select(
             _mm256_castsi256_pd(pv),
             keep,
         );
-        let (cp, o) = (codes.as_mut_ptr(), w - start);
-        let mut c = w;
-        for (q, &v) in code.iter().enumerate() {
-            *cp.add(c) = v;
-            c += ((keep >> q) & 1) as usize;
+        // The kept codes in order, then one byte each (the slots past the kept ones are
+        // written again by the next group).
+        let mut kept = [0u64; 4];
+        store_kept_pd(kept.as_mut_ptr().cast(), code, keep);
+        let (cp, o) = (codes.as_mut_ptr().add(w), w - start);
+        for (q, &c) in kept.iter().enumerate() {
+            *cp.add(q) = c as u8;
         }
         for (out, v) in [&mut *dx, &mut *dy, &mut *dz, &mut *r2]
             .into_iter()

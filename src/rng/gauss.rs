@@ -109,8 +109,8 @@ pub fn box_muller(w0: u32, w1: u32) -> f64 {
     r * cos_turn(u32_to_unit_closed_open(w1))
 }
 
-/// [`box_muller`] of `words` into `out`, eight at a time where the CPU has AVX-512F, the
-/// rest one at a time.
+/// [`box_muller`] of `words` into `out`, eight at a time where the CPU has AVX-512F, four
+/// where it has AVX2, the rest one at a time.
 pub fn box_muller_batch(words: &[[u32; 2]], out: &mut [f64]) {
     let n = words.len().min(out.len());
     let mut done = 0;
@@ -118,6 +118,9 @@ pub fn box_muller_batch(words: &[[u32; 2]], out: &mut [f64]) {
     if crate::cpu::vector().avx512 {
         // SAFETY: AVX-512F was detected; whole groups of 8 within both slices.
         unsafe { done = box_muller512(&words[..n], &mut out[..n]) };
+    } else if crate::cpu::vector().avx2 {
+        // SAFETY: AVX2 was detected; whole groups of 4 within both slices.
+        unsafe { done = box_muller256(&words[..n], &mut out[..n]) };
     }
     for (w, g) in words[done..n].iter().zip(&mut out[done..n]) {
         *g = box_muller(w[0], w[1]);
@@ -201,6 +204,85 @@ unsafe fn box_muller512(words: &[[u32; 2]], out: &mut [f64]) -> usize {
     n
 }
 
+/// [`box_muller512`] on AVX2, four at a time: the longest prefix of whole groups of 4;
+/// returns its length.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn box_muller256(words: &[[u32; 2]], out: &mut [f64]) -> usize {
+    let n = words.len().min(out.len()) / 4 * 4;
+    let two_m32 = _mm256_set1_pd(super::TWO_POW_M32);
+    let one = _mm256_set1_pd(1.0);
+    let set = _mm256_set1_pd;
+    let int = _mm256_set1_epi64x;
+    // An integer below 2^52 in a 64-bit lane to f64, exactly: 2^52 + x as bits, minus 2^52.
+    let two52 = set(4_503_599_627_370_496.0);
+    let to_f64 = |x: __m256i| {
+        _mm256_sub_pd(
+            _mm256_castsi256_pd(_mm256_or_si256(x, _mm256_castpd_si256(two52))),
+            two52,
+        )
+    };
+    let mut k = 0;
+    while k < n {
+        // Four [w0, w1]: w0 in the low half of each 64-bit lane.
+        let wv = _mm256_loadu_si256(words.as_ptr().add(k).cast());
+        let w0 = to_f64(_mm256_and_si256(wv, int(0xffff_ffff)));
+        let w1 = to_f64(_mm256_srli_epi64::<32>(wv));
+        let u0 = _mm256_mul_pd(_mm256_add_pd(w0, one), two_m32);
+        let u1 = _mm256_mul_pd(w1, two_m32);
+
+        // ln u0, as ln_unit.
+        let bits = _mm256_castpd_si256(u0);
+        let ex = _mm256_and_si256(_mm256_srli_epi64::<52>(bits), int(0x7ff));
+        let e = _mm256_sub_pd(to_f64(ex), set(1023.0));
+        let m = _mm256_castsi256_pd(_mm256_or_si256(
+            _mm256_and_si256(bits, int(0x000f_ffff_ffff_ffff)),
+            int(0x3ff0_0000_0000_0000),
+        ));
+        let big = _mm256_cmp_pd::<_CMP_GT_OQ>(m, set(SQRT_2));
+        let m = _mm256_blendv_pd(m, _mm256_mul_pd(m, set(0.5)), big);
+        let e = _mm256_blendv_pd(e, _mm256_add_pd(e, one), big);
+        let s = _mm256_div_pd(_mm256_sub_pd(m, one), _mm256_add_pd(m, one));
+        let s2 = _mm256_mul_pd(s, s);
+        let mut p = set(ATANH[10]);
+        for c in ATANH[..10].iter().rev() {
+            p = _mm256_add_pd(_mm256_mul_pd(p, s2), set(*c));
+        }
+        let ln = _mm256_add_pd(
+            _mm256_mul_pd(e, set(LN2_HI)),
+            _mm256_add_pd(
+                _mm256_mul_pd(e, set(LN2_LO)),
+                _mm256_mul_pd(_mm256_mul_pd(set(2.0), s), p),
+            ),
+        );
+        let r = _mm256_sqrt_pd(_mm256_mul_pd(set(-2.0), ln));
+
+        // cos(2 pi u1), as cos_turn.
+        const NEAREST: i32 = _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC;
+        let w = _mm256_mul_pd(set(4.0), _mm256_sub_pd(u1, _mm256_round_pd::<NEAREST>(u1)));
+        let q = _mm256_round_pd::<NEAREST>(w);
+        let t = _mm256_mul_pd(_mm256_sub_pd(w, q), set(std::f64::consts::FRAC_PI_2));
+        let t2 = _mm256_mul_pd(t, t);
+        let (mut c, mut sn) = (set(COS[9]), set(SIN[9]));
+        for j in (0..9).rev() {
+            c = _mm256_add_pd(_mm256_mul_pd(c, t2), set(COS[j]));
+            sn = _mm256_add_pd(_mm256_mul_pd(sn, t2), set(SIN[j]));
+        }
+        let sn = _mm256_mul_pd(t, sn);
+        let is = |v: f64| _mm256_cmp_pd::<_CMP_EQ_OQ>(q, set(v));
+        // Negation flips the sign bit, as the scalar `-x` does.
+        let neg = |x: __m256d| _mm256_xor_pd(x, set(-0.0));
+        // q = 0: c; 1: -s; +-2: -c; -1: s (q = -3 and 3 cannot occur).
+        let mut cs = sn;
+        cs = _mm256_blendv_pd(cs, c, is(0.0));
+        cs = _mm256_blendv_pd(cs, neg(sn), is(1.0));
+        cs = _mm256_blendv_pd(cs, neg(c), _mm256_or_pd(is(2.0), is(-2.0)));
+        _mm256_storeu_pd(out.as_mut_ptr().add(k), _mm256_mul_pd(r, cs));
+        k += 4;
+    }
+    n
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -251,11 +333,19 @@ mod tests {
         }
         let mut g = vec![0.0; words.len()];
         box_muller_batch(&words, &mut g);
-        // Box-Muller has an AVX-512F kernel only; elsewhere the batch is the scalar loop.
-        let test = "rng::gauss::vector_box_muller_is_the_scalar_one";
-        if crate::cpu::avx512_test(test) {
-            for (w, g) in words.iter().zip(&g) {
-                assert_eq!(g.to_bits(), box_muller(w[0], w[1]).to_bits(), "{w:?}");
+        // The batch took the host's best kernel; on an AVX-512F host the AVX2 one runs too.
+        let v = crate::cpu::vector_test("rng::gauss::vector_box_muller_is_the_scalar_one");
+        for (w, g) in words.iter().zip(&g) {
+            assert_eq!(g.to_bits(), box_muller(w[0], w[1]).to_bits(), "{w:?}");
+        }
+        #[cfg(target_arch = "x86_64")]
+        if v.avx2 {
+            let mut g2 = vec![0.0; words.len()];
+            // SAFETY: AVX2 was detected.
+            let done = unsafe { box_muller256(&words, &mut g2) };
+            assert_eq!(done, words.len() / 4 * 4);
+            for (w, g) in words[..done].iter().zip(&g2) {
+                assert_eq!(g.to_bits(), box_muller(w[0], w[1]).to_bits(), "AVX2 {w:?}");
             }
         }
         let mean = g.iter().sum::<f64>() / g.len() as f64;
