@@ -504,7 +504,7 @@ unsafe fn block_candidates<const WRAP: bool>(
 ) -> usize {
     pair_simd::check_block(xs, cells, pairs, cand_i.len().min(cand_j.len()));
     let reach = _mm256_set1_pd(reach2);
-    let iota = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    let iota = _mm256_setr_epi32(0, 1, 2, 3, 0, 0, 0, 0);
     let mut m = 0;
     for &(a, b) in pairs {
         let (a0, a1) = cells[a];
@@ -513,28 +513,25 @@ unsafe fn block_candidates<const WRAP: bool>(
             let xi = [0, 1, 2].map(|k| _mm256_set1_pd(xs[k][i]));
             let iv = _mm256_set1_epi32(i as i32);
             let mut j = if a == b { i + 1 } else { b0 };
+            // Four at a time: cells hold about nine particles, so eight would leave more
+            // lanes empty.
             while j < b1 {
                 let left = b1 - j;
-                let valid: u32 = if left >= 8 { 0xff } else { (1 << left) - 1 };
-                let mut keep = 0;
-                for h in [0, 4] {
-                    let mut r2 = _mm256_setzero_pd();
-                    for k in 0..3 {
-                        let mut d =
-                            _mm256_sub_pd(xi[k], _mm256_loadu_pd(xs[k].as_ptr().add(j + h)));
-                        if WRAP {
-                            d = min_image_axis(d, length[k]).0;
-                        }
-                        r2 = if k == 0 {
-                            _mm256_mul_pd(d, d)
-                        } else {
-                            _mm256_add_pd(r2, _mm256_mul_pd(d, d))
-                        };
+                let valid: u32 = if left >= 4 { 0xf } else { (1 << left) - 1 };
+                let mut r2 = _mm256_setzero_pd();
+                for k in 0..3 {
+                    let mut d = _mm256_sub_pd(xi[k], _mm256_loadu_pd(xs[k].as_ptr().add(j)));
+                    if WRAP {
+                        d = min_image_axis(d, length[k]).0;
                     }
-                    let hit = _mm256_cmp_pd::<_CMP_LT_OQ>(r2, reach);
-                    keep |= (_mm256_movemask_pd(hit) as u32) << h;
+                    r2 = if k == 0 {
+                        _mm256_mul_pd(d, d)
+                    } else {
+                        _mm256_add_pd(r2, _mm256_mul_pd(d, d))
+                    };
                 }
-                keep &= valid;
+                let hit = _mm256_cmp_pd::<_CMP_LT_OQ>(r2, reach);
+                let keep = _mm256_movemask_pd(hit) as u32 & valid;
                 let jv = _mm256_add_epi32(_mm256_set1_epi32(j as i32), iota);
                 let perm = _mm256_loadu_si256(compact::PERMUTE[keep as usize].as_ptr().cast());
                 _mm256_storeu_si256(
@@ -543,7 +540,7 @@ unsafe fn block_candidates<const WRAP: bool>(
                 );
                 _mm256_storeu_si256(cand_i.as_mut_ptr().add(m).cast(), iv);
                 m += keep.count_ones() as usize;
-                j += 8;
+                j += 4;
             }
         }
     }
