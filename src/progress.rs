@@ -60,9 +60,16 @@ impl Progress {
         let done = step.saturating_sub(self.first_step) as f64;
         let rate = if el > 0.0 { done / el } else { 0.0 };
         let left = self.total.saturating_sub(step) as f64;
-        let eta = if rate > 0.0 { left / rate } else { f64::NAN };
+        // No ETA before a step has been timed, none left when nothing is.
+        let eta = if left == 0.0 {
+            "ETA 0 s".to_string()
+        } else if rate > 0.0 {
+            format!("ETA {:.0} s", left / rate)
+        } else {
+            "ETA unknown".to_string()
+        };
         let line = format!(
-            "step {step}/{}  {rate:.0} steps/s  ETA {eta:.0} s  {}",
+            "step {step}/{}  {rate:.0} steps/s  {eta}  {}",
             self.total,
             headline()
         );
