@@ -416,6 +416,7 @@ impl NeighborList {
                         } else {
                             pair_avx2::cell_rows
                         };
+                        let cell_start = self.j.len();
                         // SAFETY: the unit was detected; the buffers have one length.
                         #[cfg(target_arch = "x86_64")]
                         unsafe {
@@ -432,6 +433,17 @@ impl NeighborList {
                                 &mut sc.row_end[..na],
                             )
                         };
+                        let sp = &p.species[a0..a1];
+                        if sp.iter().any(|&s| tables.skips_any(s)) {
+                            drop_skipped_rows(
+                                &mut self.j,
+                                cell_start,
+                                &mut sc.row_end[..na],
+                                sp,
+                                &p.species,
+                                tables,
+                            );
+                        }
                         for (ia, &end) in sc.row_end[..na].iter().enumerate() {
                             self.i.resize(end as usize, (a0 + ia) as u32);
                         }
@@ -478,10 +490,6 @@ impl NeighborList {
         // Padding, so the force pass may load whole groups of 8 past the last entry.
         self.i.extend([0; SLACK]);
         self.j.extend([0; SLACK]);
-        // The scalar rows left the skipped pairs out as they went.
-        if simd {
-            self.drop_skipped(&p.species, tables);
-        }
     }
 
     /// The listed pairs (i, j) as particle indices.
@@ -492,28 +500,37 @@ impl NeighborList {
             .zip(&self.j[..n])
             .map(|(&i, &j)| (i as usize, j as usize))
     }
+}
 
-    /// Drops the pairs `tables` skips (frozen with frozen), which add nothing: walls' frozen
-    /// layers hold many. The rest keep their order, so every row stays contiguous.
-    fn drop_skipped(&mut self, species: &[u16], tables: &PairTables) {
-        if !tables.skip_any.contains(&true) {
-            return;
-        }
-        let n = self.entries();
-        let mut kept = 0;
-        for k in 0..n {
-            let (i, j) = (self.i[k], self.j[k]);
-            if !tables.skips(species[i as usize], species[j as usize]) {
-                self.i[kept] = i;
-                self.j[kept] = j;
-                kept += 1;
+/// Drops from one cell's rows (`j[start..]`, row ia ending at `row_end[ia]`, its particle of
+/// species `own[ia]`) the pairs `tables` skips (frozen with frozen), which add nothing:
+/// walls' frozen layers hold many. Only rows of a species that skips a partner are read;
+/// the rest keep their order, so every row stays contiguous.
+fn drop_skipped_rows(
+    j: &mut Vec<u32>,
+    start: usize,
+    row_end: &mut [u32],
+    own: &[u16],
+    species: &[u16],
+    tables: &PairTables,
+) {
+    let (mut read, mut kept) = (start, start);
+    for (end, &si) in row_end.iter_mut().zip(own) {
+        let e = *end as usize;
+        if tables.skips_any(si) {
+            for k in read..e {
+                let jk = j[k];
+                j[kept] = jk;
+                kept += !tables.skips(si, species[jk as usize]) as usize;
             }
+        } else {
+            j.copy_within(read..e, kept);
+            kept += e - read;
         }
-        self.i.truncate(kept);
-        self.j.truncate(kept);
-        self.i.extend([0; SLACK]);
-        self.j.extend([0; SLACK]);
+        read = e;
+        *end = kept as u32;
     }
+    j.truncate(kept);
 }
 
 /// Adds every pair force within `rc` on owned particles into `acc` (fixed point, length
