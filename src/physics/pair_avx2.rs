@@ -16,11 +16,6 @@ use crate::compact;
 #[cfg(target_arch = "x86_64")]
 use std::arch::x86_64::*;
 
-/// True when the kernels may run ([`crate::cpu::vector`]).
-pub fn available() -> bool {
-    crate::cpu::vector().avx2
-}
-
 /// For each 4-bit mask, the order of eight 32-bit lanes that moves the set 64-bit lanes to
 /// the front (lane q of the mask is 32-bit lanes 2q and 2q + 1).
 const PERMUTE_PD: [[u32; 8]; 16] = {

@@ -51,13 +51,9 @@ impl Kernels {
     }
 }
 
-/// [`fixed_pair_force`] of the longest prefix of whole groups of pairs (eight on AVX-512F,
-/// four on AVX2) that are all in range; returns the prefix length, the caller does the rest.
-#[inline(always)]
-pub fn fixed_forces_prefix(s: &[f64], d: [&[f64]; 3], q: [&mut [i64]; 3]) -> usize {
-    fixed_forces_with(Kernels::detect(), s, d, q)
-}
-
+/// [`fixed_pair_force`] on `kernels` of the longest prefix of whole groups of pairs (eight on
+/// AVX-512F, four on AVX2) that are all in range; returns the prefix length (0 for scalar),
+/// the caller does the rest.
 #[inline(always)]
 pub fn fixed_forces_with(kernels: Kernels, s: &[f64], d: [&[f64]; 3], q: [&mut [i64]; 3]) -> usize {
     #[cfg(target_arch = "x86_64")]
@@ -504,8 +500,8 @@ impl NeighborList {
 
 /// Drops from one cell's rows (`j[start..]`, row ia ending at `row_end[ia]`, its particle of
 /// species `own[ia]`) the pairs `tables` skips (frozen with frozen), which add nothing:
-/// walls' frozen layers hold many. Only rows of a species that skips a partner are read;
-/// the rest keep their order, so every row stays contiguous.
+/// walls' frozen layers hold many. Only rows of a species that skips a partner are read
+/// pair by pair, the others move as blocks; every row keeps its order and stays contiguous.
 fn drop_skipped_rows(
     j: &mut Vec<u32>,
     start: usize,

@@ -13,11 +13,6 @@ use crate::domain::SimBox;
 #[cfg(target_arch = "x86_64")]
 use std::arch::x86_64::*;
 
-/// True when the kernels may run ([`crate::cpu::vector`]).
-pub fn available() -> bool {
-    crate::cpu::vector().avx512
-}
-
 /// The neighbour list as pairs: entry k is (`i[k]`, `j[k]`), rows one after another. Both
 /// arrays reach [`SLACK`] beyond the last entry with valid particle indices (0): whole
 /// groups of 8 are loaded, and their positions read.
