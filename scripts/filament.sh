@@ -4,8 +4,9 @@
 # chain) at each kBT for gamma_stiff; 2000 time units sampled a run after 200 to settle,
 # with a checkpoint every 40000 steps: a run whose checkpoint is in OUT continues from it.
 # Then `analysis filament` writes OUT/filament.md (A/L from each end and gamma/gamma_stiff
-# with errors and wall times, beside the deterministic RPY reference of
-# data/filament-rpy-reference.csv), OUT/filament.csv, OUT/fig8.png and OUT/fig9.png.
+# with errors and wall times, beside the deterministic RPY reference of each temperature,
+# data/filament-rpy-reference.csv and -kT0.1.csv), OUT/filament.csv, OUT/fig8.png and
+# OUT/fig9.png.
 #   scripts/filament.sh               # about 22 runs of 1.8 M steps: tens of core-hours
 #   scripts/filament.sh --quick       # 2000 steps a run: the pipeline only
 #   ROWS="kT0.1-" scripts/filament.sh # the runs whose tags start so

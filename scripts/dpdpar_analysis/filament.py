@@ -50,6 +50,9 @@ def plan(args):
 def read(path):
     with Run(path) as r:
         sc = r.scene
+        if math.isnan(r.result("temperature").value):
+            # Still running (or killed before its first results): nothing to tabulate.
+            return {"kt": sc["kt"], "status": "running, no results yet"}
         out = {"kt": sc["kt"], "status": r.attrs.get("status", "?"),
                "sampled_t": r.sampled_time(), "wall_s": r.result("temperature").wall_seconds}
         if sc.get("filaments") and not any(s["frozen"] for s in sc["species"][1:]):
@@ -69,26 +72,25 @@ def read(path):
 
 def tabulate(args):
     rows = {t: read(p) for t, p in latest_runs(args.out).items()}
-    ref = {}
-    if os.path.exists(args.reference):
-        with open(args.reference) as f:
-            for r in csv.DictReader(f):
-                ref[float(r["B"])] = r
+    # Each temperature against the RPY curve with fluid 5's mu and R_SE at that kBT.
+    refs = {1.0: read_reference(args.reference), 0.1: read_reference(args.reference_kt01)}
     out_rows = []
     print("# Figs. 8 and 9: the elastic filament in fluid 5\n")
     for kt in TEMPERATURES:
-        stiff = rows.get(tag(kt), {}).get("gamma_stiff")
+        st = rows.get(tag(kt), {})
+        stiff = st.get("gamma_stiff")
         print(f"## kBT = {kt:g} (gamma_stiff = "
-              f"{'%.1f +- %.1f' % stiff if stiff else 'not run'})\n")
+              f"{'%.1f +- %.1f' % stiff if stiff else st.get('status', 'not run')})\n")
         print("| B | A/L end 1 | A/L end 2 | reference A/L | gamma / gamma_stiff | reference | "
               "bond length | sampled t | wall |")
         print("|---|---|---|---|---|---|---|---|---|")
         for b in B_VALUES:
             r = rows.get(tag(kt, b))
-            rr = ref.get(float(b), {})
+            rr = refs.get(kt, {}).get(float(b), {})
             num = lambda k: f"{float(rr[k]):.3f}" if k in rr else "-"  # noqa: E731
             if r is None or "friction" not in r:
-                print(f"| {b} | not run | | {num('A_end1_over_L')} | | "
+                what = r["status"] if r else "not run"
+                print(f"| {b} | {what} | | {num('A_end1_over_L')} | | "
                       f"{num('gamma_over_gamma_stiff')} | | | |")
                 continue
             g = r["friction"]
@@ -113,15 +115,24 @@ def tabulate(args):
                         "status"])
             w.writerows(out_rows)
     if args.plots:
-        plots(out_rows, ref, args.out)
+        plots(out_rows, refs, args.out)
 
 
-def plots(rows, ref, out):
+def read_reference(path):
+    """B -> row of a filament_reference.py CSV; empty when the file is missing."""
+    ref = {}
+    if os.path.exists(path):
+        with open(path) as f:
+            for r in csv.DictReader(f):
+                ref[float(r["B"])] = r
+    return ref
+
+
+def plots(rows, refs, out):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    bs = sorted(ref)
     fig, ax = plt.subplots(figsize=(5, 3.6))
     for kt, mark in ((1.0, "o"), (0.1, "s")):
         pts = [r for r in rows if r[0] == kt]
@@ -129,8 +140,12 @@ def plots(rows, ref, out):
             ax.errorbar([r[1] for r in pts], [r[end] for r in pts], [r[end + 1] for r in pts],
                         fmt=mark, color=col, mfc="none" if kt == 0.1 else col, capsize=2,
                         label=f"kBT = {kt:g}, end {1 if end == 2 else 2}")
-    if bs:
-        ax.plot(bs, [float(ref[b]["A_end1_over_L"]) for b in bs], "k-", label="RPY, no noise")
+    for kt, style in ((1.0, "k-"), (0.1, "k--")):
+        ref = refs.get(kt, {})
+        bs = sorted(ref)
+        if bs:
+            ax.plot(bs, [float(ref[b]["A_end1_over_L"]) for b in bs], style,
+                    label=f"RPY, no noise (kBT = {kt:g}'s mu, R_SE)")
     ax.set_xscale("log")
     ax.set_xlabel("B")
     ax.set_ylabel("A / L")
@@ -143,9 +158,11 @@ def plots(rows, ref, out):
     pts = [r for r in rows if r[0] == 0.1]
     ax.errorbar([r[1] for r in pts], [r[6] for r in pts], [r[7] for r in pts], fmt="s",
                 capsize=2, label="dpd-par, kBT = 0.1")
+    ref = refs.get(0.1, {})
+    bs = sorted(ref)
     if bs:
-        ax.plot(bs, [float(ref[b]["gamma_over_gamma_stiff"]) for b in bs], "k-",
-                label="RPY, no noise")
+        ax.plot(bs, [float(ref[b]["gamma_over_gamma_stiff"]) for b in bs], "k--",
+                label="RPY, no noise (kBT = 0.1's mu, R_SE)")
     ax.set_xscale("log")
     ax.set_ylim(0.5, 1.1)
     ax.set_xlabel("B")
