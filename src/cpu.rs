@@ -113,16 +113,3 @@ pub fn vector_test(test: &str) -> Vector {
     report_test_path(test, &what);
     v
 }
-
-/// For a test of AVX-512 kernels: true (and the line says so) when they can run here,
-/// false with a "skipped" line naming the host's best unit otherwise.
-#[doc(hidden)]
-pub fn avx512_test(test: &str) -> bool {
-    if vector().avx512 {
-        report_test_path(test, "AVX-512F against scalar");
-        true
-    } else {
-        report_test_path(test, &format!("skipped: {}", no_avx512_why()));
-        false
-    }
-}
