@@ -94,14 +94,24 @@ def tabulate(args):
                       f"{num('gamma_over_gamma_stiff')} | | | |")
                 continue
             g = r["friction"]
+            v = r["filament_velocity"]
             if stiff:
                 ratio = g[0] / stiff[0]
                 ratio_e = ratio * math.hypot(g[1] / g[0], stiff[1] / stiff[0])
             else:
                 ratio, ratio_e = math.nan, math.nan
+            # gamma = f N / v means nothing while v is within two errors of zero (low B at
+            # kBT = 1, where the drive is small against the noise).
+            if not abs(v[0]) > 2 * v[1]:
+                friction = f"not resolved (v = {v[0]:.2g} +- {v[1]:.1g})"
+                ratio, ratio_e = math.nan, math.nan
+            elif stiff:
+                friction = f"{ratio:.3f} +- {ratio_e:.3f}"
+            else:
+                friction = "no gamma_stiff yet"
             a1, a2 = r["amplitude_end1"], r["amplitude_end2"]
             print(f"| {b} | {a1[0]:.3f} +- {a1[1]:.3f} | {a2[0]:.3f} +- {a2[1]:.3f} | "
-                  f"{num('A_end1_over_L')} | {ratio:.3f} +- {ratio_e:.3f} | "
+                  f"{num('A_end1_over_L')} | {friction} | "
                   f"{num('gamma_over_gamma_stiff')} | "
                   f"{r['bond_length'][0]:.4f} | {r['sampled_t']:.0f} | {r['wall_s']:.0f} s |")
             out_rows.append([kt, b, a1[0], a1[1], a2[0], a2[1], ratio, ratio_e,
