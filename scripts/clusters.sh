@@ -23,13 +23,7 @@ bash scripts/setup.sh
 . scripts/mpi-env.sh
 . scripts/pyenv.sh
 . scripts/rows.sh
-out="${OUT:-results/clusters}"
-mkdir -p "$out"
-jobs="${JOBS:-2}"
 target="${TARGET:-0.02}"
 plan="$(analysis clusters-plan --target "$target" --table2 "${TABLE2:-}" --rows "${ROWS:-}" "${quick[@]}")"
 clusters_done() { analysis clusters-done "$1" "$2"; }
-run_rows "$out" "$jobs" "$(( ${#quick[@]} ))" clusters_done "$plan" --target-error "$target"
-plots=(--plots)
-[ -n "${NO_PLOTS:-}" ] && plots=()
-analysis clusters "$out" --csv "$out/clusters.csv" "${plots[@]}" | tee "$out/clusters.md"
+sweep clusters clusters_done "$plan" --target-error "$target"

@@ -20,12 +20,6 @@ bash scripts/setup.sh
 . scripts/mpi-env.sh
 . scripts/pyenv.sh
 . scripts/rows.sh
-out="${OUT:-results/filament}"
-mkdir -p "$out"
-jobs="${JOBS:-2}"
 plan="$(analysis filament-plan --rows "${ROWS:-}" "${quick[@]}")"
 filament_done() { analysis completed "$1"; }
-run_rows "$out" "$jobs" "$(( ${#quick[@]} ))" filament_done "$plan"
-plots=(--plots)
-[ -n "${NO_PLOTS:-}" ] && plots=()
-analysis filament "$out" --csv "$out/filament.csv" "${plots[@]}" | tee "$out/filament.md"
+sweep filament filament_done "$plan"

@@ -35,3 +35,17 @@ run_rows() {
     done <<< "$plan"
     wait
 }
+
+# The sweep scripts' tail: sweep NAME DONE PLAN [DPD-PAR ARGS...] runs PLAN with run_rows
+# into OUT (results/NAME), JOBS (2) at once, QUICK from the script's --quick, then `analysis
+# NAME OUT` writes OUT/NAME.md, OUT/NAME.csv and the plots (none with NO_PLOTS=1).
+sweep() {
+    local name="$1" done_cmd="$2" plan="$3"
+    shift 3
+    local out="${OUT:-results/$name}"
+    mkdir -p "$out"
+    run_rows "$out" "${JOBS:-2}" "$(( ${#quick[@]} ))" "$done_cmd" "$plan" "$@"
+    local -a plots=(--plots)
+    [ -n "${NO_PLOTS:-}" ] && plots=()
+    analysis "$name" "$out" --csv "$out/$name.csv" "${plots[@]}" | tee "$out/$name.md"
+}

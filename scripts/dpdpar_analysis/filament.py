@@ -143,6 +143,23 @@ def plots(rows, refs, out):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    def curve(ax, kt, key, style):
+        ref = refs.get(kt, {})
+        bs = sorted(ref)
+        if bs:
+            ax.plot(bs, [float(ref[b][key]) for b in bs], style,
+                    label=f"RPY, no noise (kBT = {kt:g}'s mu, R_SE)")
+
+    def save(fig, ax, ylabel, title, name):
+        ax.set_xscale("log")
+        ax.set_xlabel("B")
+        ax.set_ylabel(ylabel)
+        ax.set_title(title)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(os.path.join(out, name), dpi=120)
+        plt.close(fig)
+
     fig, ax = plt.subplots(figsize=(5, 3.6))
     for kt, mark in ((1.0, "o"), (0.1, "s")):
         pts = [r for r in rows if r[0] == kt]
@@ -150,36 +167,14 @@ def plots(rows, refs, out):
             ax.errorbar([r[1] for r in pts], [r[end] for r in pts], [r[end + 1] for r in pts],
                         fmt=mark, color=col, mfc="none" if kt == 0.1 else col, capsize=2,
                         label=f"kBT = {kt:g}, end {1 if end == 2 else 2}")
-    for kt, style in ((1.0, "k-"), (0.1, "k--")):
-        ref = refs.get(kt, {})
-        bs = sorted(ref)
-        if bs:
-            ax.plot(bs, [float(ref[b]["A_end1_over_L"]) for b in bs], style,
-                    label=f"RPY, no noise (kBT = {kt:g}'s mu, R_SE)")
-    ax.set_xscale("log")
-    ax.set_xlabel("B")
-    ax.set_ylabel("A / L")
-    ax.set_title("Fig. 8: bending amplitude")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(os.path.join(out, "fig8.png"), dpi=120)
-    plt.close(fig)
+    curve(ax, 1.0, "A_end1_over_L", "k-")
+    curve(ax, 0.1, "A_end1_over_L", "k--")
+    save(fig, ax, "A / L", "Fig. 8: bending amplitude", "fig8.png")
     fig, ax = plt.subplots(figsize=(5, 3.6))
     pts = [r for r in rows if r[0] == 0.1]
     ax.errorbar([r[1] for r in pts], [r[6] for r in pts], [r[7] for r in pts], fmt="s",
                 capsize=2, label="dpd-par, kBT = 0.1")
-    ref = refs.get(0.1, {})
-    bs = sorted(ref)
-    if bs:
-        ax.plot(bs, [float(ref[b]["gamma_over_gamma_stiff"]) for b in bs], "k--",
-                label="RPY, no noise (kBT = 0.1's mu, R_SE)")
-    ax.set_xscale("log")
+    curve(ax, 0.1, "gamma_over_gamma_stiff", "k--")
     ax.set_ylim(0.5, 1.1)
-    ax.set_xlabel("B")
-    ax.set_ylabel("gamma / gamma_stiff")
-    ax.set_title("Fig. 9: friction")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(os.path.join(out, "fig9.png"), dpi=120)
-    plt.close(fig)
+    save(fig, ax, "gamma / gamma_stiff", "Fig. 9: friction", "fig9.png")
     print(f"plots: {out}/fig8.png, {out}/fig9.png", file=sys.stderr)

@@ -171,10 +171,16 @@ mod tests {
     use super::*;
 
     fn scene(extra: &str) -> Scene {
+        scene_set(extra, &[])
+    }
+
+    /// The test scene with `extra` appended and `--set` overrides.
+    fn scene_set(extra: &str, sets: &[&str]) -> Scene {
         let text = format!(
             "[box]\nlength = [6, 6, 6]\n[fluid]\ndensity = 3.0\n[run]\ndt = 0.01\nsteps = 10\nequilibrate = 2000\n{extra}"
         );
-        crate::config::parse("s.toml", &text, &[]).unwrap()
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        crate::config::parse("s.toml", &text, &sets).unwrap()
     }
 
     fn t(mean: f64, stderr: f64) -> Estimate {
@@ -199,23 +205,13 @@ mod tests {
                 && w.contains("dt alone does not explain it"),
             "{w}"
         );
-        let long = crate::config::parse(
-            "s.toml",
-            "[box]\nlength = [6, 6, 6]\n[fluid]\ndensity = 3.0\n[run]\ndt = 0.08\nsteps = 10\nequilibrate = 200\n",
-            &[],
-        )
-        .unwrap();
+        let long = scene_set("", &["run.dt=0.08", "run.equilibrate=200"]);
         let w = temperature_warning(&long, &t(1.05, 0.002)).unwrap();
         assert!(
             w.contains("dt = 0.08 is long for a = 25") && !w.contains("does not explain"),
             "{w}"
         );
-        let unsettled = crate::config::parse(
-            "s.toml",
-            "[box]\nlength = [6, 6, 6]\n[fluid]\ndensity = 3.0\n[run]\ndt = 0.01\nsteps = 10\n",
-            &[],
-        )
-        .unwrap();
+        let unsettled = scene_set("", &["run.equilibrate=0"]);
         let w = temperature_warning(&unsettled, &t(1.05, 0.002)).unwrap();
         assert!(
             w.contains("likely cause: a short run.equilibrate after a random start (0 steps"),
