@@ -92,14 +92,124 @@ import numpy as np  # noqa: E402
 
 DELTA_L_PAPER = 0.4519  # the paper's bond length, used in Eq. 22 and in L
 E_FORCE = np.array([0.0, 0.0, -1.0])  # direction of the driving force ("down")
+erfc = np.vectorize(math.erfc, otypes=[float])
+
+
+class PeriodicRPY:
+    """RPY mobility of beads in a periodic box (Lx, Ly, Lz) with the k = 0 mode left out:
+    the mean fluid velocity is zero, as in the DPD box where every solvent particle carries
+    -f N_f / N_s (Eq. 22), and the bead velocities are those against the solvent.
+    The far form of the RPY tensor is (1/8 pi mu)(I lap - grad grad) Psi(r) with
+    Psi = r + (2a^2/3)/r (lap r = 2/r). It is split as in Hasimoto's Ewald sum of the
+    Stokeslet (J. Fluid Mech. 5, 317 (1959)): the Fourier part carries
+    S(k) = (1 + k^2/4xi^2) e^{-k^2/4xi^2}, the real-space part 1 - S. With
+    c = 2 xi / sqrt(pi), E = e^{-xi^2 r^2} and h = erfc(xi r)/r - (c/2) E (the real-space
+    part of 1/r under 1 - S), the real-space Psi_R = psi + (2a^2/3) h has
+      psi' = erfc(xi r),  psi'' = -c E,
+      h'  = -erfc(xi r)/r^2 - c E/r + c xi^2 r E,
+      h'' = 2 erfc(xi r)/r^3 + c E (2/r^2 + 3 xi^2 - 2 xi^4 r^2),
+    and, for a radial Psi, (I lap - grad grad) Psi = (I - rr)(Psi'' + Psi'/r) + rr 2 Psi'/r.
+    In units of 1 / (6 pi mu a):
+      M_ij = sum_n M_R(r_ij + n L) [n = 0 left out for i = j]
+             + sum_{k != 0} (I - kk)(a - a^3 k^2/3) S(k) 6 pi cos(k . r_ij) / (k^2 V)
+             + delta_ij (1 - 3 xi a / sqrt(pi) + 10 xi^3 a^3 / (3 sqrt(pi))),
+    M_R = (3a/4)[(I - rr)(Psi_R'' + Psi_R'/r) + rr 2 Psi_R'/r]; the last term is the free
+    self mobility less the Fourier part's own value at r = 0. Images closer than 2a add
+    Yamakawa's tensor minus the far form. Checked in --selftest: the sum does not depend on
+    xi; one sphere in a cube gives Hasimoto's 1 - 2.837297 a/L + (4 pi/3)(a/L)^3; a large box
+    gives the free mobility plus O(a/L). xi = 3.5 / min(L) leaves the real-space terms
+    beyond the 27 nearest images and the k beyond k^2 = 120 xi^2 below 1e-12."""
+
+    def __init__(self, box, a, mu, xi=None):
+        self.box = np.asarray(box, dtype=float)
+        self.a, self.mu = a, mu
+        self.xi = 3.5 / self.box.min() if xi is None else xi
+        xi = self.xi
+        k_max = math.sqrt(120.0) * xi
+        nmax = [int(math.ceil(k_max * l / (2 * math.pi))) for l in self.box]
+        grid = np.stack(np.meshgrid(*[np.arange(-m, m + 1) for m in nmax], indexing="ij"),
+                        -1).reshape(-1, 3)
+        # one of each +-k pair (cos is even): the first non-zero component positive
+        first = np.where(grid[:, 0] != 0, grid[:, 0], np.where(grid[:, 1] != 0, grid[:, 1],
+                                                               grid[:, 2]))
+        grid = grid[first > 0]
+        k = 2 * math.pi * grid / self.box
+        k2 = np.einsum("ki,ki->k", k, k)
+        keep = k2 <= k_max ** 2
+        k, k2 = k[keep], k2[keep]
+        s = k2 / (4 * xi * xi)
+        w = 2.0 * (a - a ** 3 * k2 / 3) * (1 + s) * 6 * math.pi * np.exp(-s) / (
+            k2 * self.box.prod())  # 2: the pair +-k
+        khat = k / np.sqrt(k2)[:, None]
+        self.k = k
+        self.kt = w[:, None, None] * (np.eye(3) - khat[:, :, None] * khat[:, None, :])
+        root_pi = math.sqrt(math.pi)
+        self.m0 = 1 - 3 * xi * a / root_pi + 10 * xi ** 3 * a ** 3 / (3 * root_pi)
+        self.shifts = np.stack(np.meshgrid(*[np.arange(-1, 2)] * 3, indexing="ij"),
+                               -1).reshape(-1, 3) * self.box
+
+    def _real(self, d):
+        """M_R summed over the 27 nearest images (with the overlap correction), d (P, 3)
+        minimum-image displacements; the image at r = 0 (the bead itself) is left out."""
+        a, xi = self.a, self.xi
+        out = np.zeros((len(d), 3, 3))
+        c0 = 2 * xi / math.sqrt(math.pi)
+        for sh in self.shifts:
+            y = d + sh
+            r = np.linalg.norm(y, axis=1)
+            ok = r > 1e-12
+            rs = np.where(ok, r, 1.0)
+            yh = y / rs[:, None]
+            rr = yh[:, :, None] * yh[:, None, :]
+            ce = c0 * np.exp(-xi * xi * rs * rs)
+            c = erfc(xi * rs)
+            h1 = -c / rs ** 2 - ce / rs + ce * xi * xi * rs
+            h2 = 2 * c / rs ** 3 + ce * (2 / rs ** 2 + 3 * xi * xi - 2 * xi ** 4 * rs * rs)
+            p1 = c + (2 * a * a / 3) * h1
+            p2 = -ce + (2 * a * a / 3) * h2
+            perp = 0.75 * a * (p2 + p1 / rs)
+            para = 0.75 * a * 2 * p1 / rs
+            # r < 2a: Yamakawa minus the far form (both in units of 1 / (6 pi mu a))
+            near = ok & (r < 2 * a)
+            far_i = 0.75 * a / rs + 0.5 * a ** 3 / rs ** 3
+            far_r = 0.75 * a / rs - 1.5 * a ** 3 / rs ** 3
+            yam_i = 1 - 9 * rs / (32 * a)
+            yam_r = 3 * rs / (32 * a)
+            di = np.where(near, yam_i - far_i, 0.0)
+            dr = np.where(near, yam_r - far_r, 0.0)
+            # perp (I - rr) + para rr + di I + dr rr
+            ci = np.where(ok, perp + di, 0.0)
+            cr = np.where(ok, para - perp + dr, 0.0)
+            out += ci[:, None, None] * np.eye(3) + cr[:, None, None] * rr
+        return out
+
+    def matrix(self, x):
+        """The 3N x 3N mobility of beads at x (N, 3)."""
+        n = len(x)
+        iu, ju = np.triu_indices(n)
+        d = x[iu] - x[ju]
+        d -= self.box * np.round(d / self.box)
+        m4 = np.zeros((n, n, 3, 3))
+        m4[iu, ju] = self._real(d)
+        m4[ju, iu] = m4[iu, ju].transpose(0, 2, 1)
+        m4[np.arange(n), np.arange(n)] += self.m0 * np.eye(3)
+        # cos(k.(x_i - x_j)) = cos(k.x_i) cos(k.x_j) + sin(k.x_i) sin(k.x_j)
+        phase = x @ self.k.T
+        trig = np.concatenate([np.cos(phase), np.sin(phase)], 1)
+        kt = np.concatenate([self.kt, self.kt]).reshape(-1, 9)
+        recip = np.stack([(trig * kt[:, c]) @ trig.T for c in range(9)], -1)
+        m4 += recip.reshape(n, n, 3, 3)
+        return m4.transpose(0, 2, 1, 3).reshape(3 * n, 3 * n) / (6 * math.pi * self.mu * self.a)
 
 
 class Model:
     """Table IX parameters and the energies, forces and Hessians of the filament."""
 
     def __init__(self, n=31, k_s=400.0, r_max=1.0, eps=4.0, sigma=0.45, dpd_a=25.0,
-                 dpd_rc=1.0, k_b=100.0, mu=54.5, radius=0.2113, dpd_nonbonded=False):
+                 dpd_rc=1.0, k_b=100.0, mu=54.5, radius=0.2113, dpd_nonbonded=False, box=None):
         self.n, self.k_s, self.r_max, self.eps, self.sigma = n, k_s, r_max, eps, sigma
+        self.box = None if box is None else tuple(float(b) for b in box)
+        self._periodic = {}
         self.dpd_a, self.dpd_rc, self.k_b, self.mu, self.a = dpd_a, dpd_rc, k_b, mu, radius
         self.r_lj = 2.0 ** (1.0 / 6.0) * sigma
         self.bonds = np.array([[i, i + 1] for i in range(n - 1)], dtype=int).reshape(-1, 2)
@@ -253,9 +363,14 @@ class Model:
         return e1 + e2 + e3, f1 + f2 + f3, h
 
     def mobility(self, x, a=None):
-        """The 3N x 3N RPY mobility (formulas in the module doc)."""
+        """The 3N x 3N RPY mobility (formulas in the module doc); in the periodic box when
+        the model has one (PeriodicRPY)."""
         a = self.a if a is None else a
         mu = self.mu
+        if self.box is not None:
+            if a not in self._periodic:
+                self._periodic[a] = PeriodicRPY(self.box, a, mu)
+            return self._periodic[a].matrix(x)
         n = len(x)
         d = x[:, None, :] - x[None, :, :]
         r = np.linalg.norm(d, axis=2)
@@ -574,14 +689,47 @@ def selftest(args):
           mono and abs(devs[-1]) < 1e-4 and abs(devs[-1] - exact) < 1e-12,
           "deviation " + ", ".join(f"{d:.2e}" for d in devs) + " for a = 1e-2 .. 1e-5 "
           f"(-3a/4 + ... expected: {exact:.2e} at 1e-5)")
+
+    # (6)-(9) the periodic mobility (PeriodicRPY)
+    box = (20.0, 10.0, 10.0)
+    xr = np.cumsum(rng.normal(0.0, 0.3, (12, 3)), axis=0) + 5.0  # a coil, many r < 2a
+    ref = PeriodicRPY(box, 0.476, model.mu).matrix(xr)
+    dev = max(np.abs(PeriodicRPY(box, 0.476, model.mu, xi=xi).matrix(xr) - ref).max()
+              for xi in (0.5, 0.8)) / np.abs(ref).max()
+    check("(6) periodic RPY independent of the Ewald split xi (0.35, 0.5, 0.8)", dev < 1e-10,
+          f"max relative difference {dev:.1e}")
+    devs = []
+    for al in (0.01, 0.05, 0.1):
+        m = PeriodicRPY((1.0, 1.0, 1.0), al, 1.0).matrix(np.zeros((1, 3)))[0, 0]
+        devs.append(m * 6 * math.pi * al - (1 - 2.837297 * al + 4 * math.pi / 3 * al ** 3))
+    check("(7) one sphere in a cube: 6 pi mu a M = 1 - 2.837297 a/L + (4 pi/3)(a/L)^3 (Hasimoto)",
+          max(abs(d) for d in devs) < 1e-6,
+          "differences " + ", ".join(f"{d:.1e}" for d in devs) + " at a/L = 0.01, 0.05, 0.1")
+    xs = model.straight()
+    free = model.mobility(xs) * 6 * math.pi * model.mu * model.a
+    scaled = [np.abs(PeriodicRPY((big,) * 3, model.a, model.mu).matrix(xs)
+                     * 6 * math.pi * model.mu * model.a - free).max() * big for big in (100.0, 200.0)]
+    check("(8) large box -> free RPY, the difference falling as 1/L",
+          abs(scaled[0] - scaled[1]) < 1e-3 * scaled[1],
+          f"L x max|M_periodic - M_free| x 6 pi mu a = {scaled[0]:.6f} (L = 100), "
+          f"{scaled[1]:.6f} (L = 200)")
+    per = PeriodicRPY(box, 0.476, model.mu)
+    lmin = min(np.linalg.eigvalsh(per.matrix(y)).min() for y in (model.straight(), xr))
+    j_in = per.matrix(np.array([[1.0, 1, 1], [1 + 0.952 * (1 - 1e-12), 1, 1]]))[0:3, 3:6]
+    j_out = per.matrix(np.array([[1.0, 1, 1], [1 + 0.952 * (1 + 1e-12), 1, 1]]))[0:3, 3:6]
+    jump = np.abs(j_in - j_out).max() * 6 * math.pi * model.mu * 0.476
+    check("(9) periodic RPY positive definite (straight chain, coil), continuous at r = 2a",
+          lmin > 0 and jump < 1e-9,
+          f"min eig x 6 pi mu a = {lmin * 6 * math.pi * model.mu * 0.476:.3e}, jump {jump:.1e}")
     print("selftest:", "FAILED " + ", ".join(fails) if fails else "all passed")
     return 1 if fails else 0
 
 
 # ---- command line ----------------------------------------------------------------------
 def make_model(args):
+    box = [float(b) for b in args.box.split()] if args.box else None
     return Model(dpd_a=args.dpd_a, mu=args.mu, radius=args.radius,
-                 dpd_nonbonded=args.dpd_nonbonded)
+                 dpd_nonbonded=args.dpd_nonbonded, box=box)
 
 
 def plot(path, rows):
@@ -621,6 +769,11 @@ def main(argv=None):
     p.add_argument("--mu", type=float, default=54.5, help="viscosity (default 54.5, fluid 5)")
     p.add_argument("--radius", type=float, default=0.2113,
                    help="hydrodynamic bead radius a (default 0.2113)")
+    p.add_argument("--box", default="",
+                   help="periodic box 'L_chain L_across L_force' (lengths along the straight "
+                        "chain, across it and along the force; the filament scene's 10 x 20 "
+                        "x 10 box, chain along y, force along x: '20 10 10'); default: "
+                        "no box, the isolated chain")
     p.add_argument("--tol", type=float, default=1e-6,
                    help="steady: deformation and rotation velocities < tol |V_com| (1e-6)")
     p.add_argument("--step-tol", type=float, default=1e-4,
@@ -646,7 +799,9 @@ def main(argv=None):
     print(f"N_f = {model.n}, k_s = {model.k_s}, r_max = {model.r_max}, eps = {model.eps}, "
           f"sigma = {model.sigma}, DPD a = {model.dpd_a}"
           f"{' (also non-bonded)' if args.dpd_nonbonded else ' (bonded neighbours)'}, "
-          f"k_b = {model.k_b}, mu = {model.mu}, a = {model.a}")
+          f"k_b = {model.k_b}, mu = {model.mu}, a = {model.a}, "
+          + (f"periodic box {' x '.join(f'{b:g}' for b in model.box)} (chain, across, force)"
+             if model.box else "no box (isolated chain)"))
     print(f"equilibrium bond length (F(r) = 0): {model.l_eq:.6f} "
           f"(paper Delta_l = {DELTA_L_PAPER}); L = Delta_l (N_f - 1) = {model.L:.4f}")
     print(f"gamma_stiff (straight, bond {model.l_eq:.4f}) = {gst:.6g} "

@@ -100,10 +100,10 @@ def main(argv=None):
     s.set_defaults(run=filament.plan)
     s = sub.add_parser("filament", help="Figs. 8 and 9 from the runs in OUT")
     s.add_argument("out")
-    s.add_argument("--reference", default="data/filament-rpy-reference.csv",
-                   help="the RPY reference at kBT = 1 (fluid 5's mu and R_SE there)")
-    s.add_argument("--reference-kt01", default="data/filament-rpy-reference-kT0.1.csv",
-                   help="the RPY reference at kBT = 0.1")
+    s.add_argument("--reference", action="append", default=None, metavar="KT:LABEL:CSV",
+                   help="an RPY reference curve (filament_reference.py --csv) for the runs at "
+                        "KT; repeat for more (default: filament.REFERENCES, the isolated "
+                        "chain and the chain in the scene's periodic box at each kBT)")
     s.add_argument("--csv", default=None)
     s.add_argument("--plots", action="store_true")
     s.set_defaults(run=filament.tabulate)

@@ -4,8 +4,9 @@ inputs/filament/filament.toml driven through fluid 5 at bending numbers B, at kB
 
 `plan` prints one run per line (tag, scene, then dpd-par --set values) for
 scripts/filament.sh; `tabulate` reads the runs and writes the table (A/L from each end,
-gamma/gamma_stiff with errors and wall times) beside the deterministic RPY reference
-(data/filament-rpy-reference.csv, scripts/filament_reference.py) and draws Figs. 8 and 9.
+gamma/gamma_stiff with errors and wall times) beside the deterministic RPY references
+(scripts/filament_reference.py: the isolated chain and the chain in the scene's periodic box,
+REFERENCES) and draws Figs. 8 and 9.
 """
 import csv
 import math
@@ -24,6 +25,14 @@ TEMPERATURES = [1.0, 0.1]
 SAMPLE_T = 2000.0
 SETTLE_T = 200.0
 DT = 0.00125
+# The RPY curves (kBT, label, CSV), with fluid 5's mu and R_SE at each kBT; "box" is the
+# scene's periodic 10 x 20 x 10 box (filament_reference.py --box "20 10 10").
+REFERENCES = [
+    (1.0, "isolated", "data/filament-rpy-reference.csv"),
+    (1.0, "box", "data/filament-rpy-box-reference.csv"),
+    (0.1, "isolated", "data/filament-rpy-reference-kT0.1.csv"),
+    (0.1, "box", "data/filament-rpy-box-reference-kT0.1.csv"),
+]
 
 
 def tag(kt, b=None):
@@ -72,8 +81,16 @@ def read(path):
 
 def tabulate(args):
     rows = {t: read(p) for t, p in latest_runs(args.out).items()}
-    # Each temperature against the RPY curve with fluid 5's mu and R_SE at that kBT.
-    refs = {1.0: read_reference(args.reference), 0.1: read_reference(args.reference_kt01)}
+    # Each temperature against the RPY curves with fluid 5's mu and R_SE at that kBT.
+    specs = REFERENCES
+    if args.reference:
+        specs = [(float(k), label, path) for k, label, path in
+                 (r.split(":", 2) for r in args.reference)]
+    refs = {}
+    for kt, label, path in specs:
+        table = read_reference(path)
+        if table:
+            refs.setdefault(kt, []).append((label, table))
     out_rows = []
     print("# Figs. 8 and 9: the elastic filament in fluid 5\n")
     for kt in TEMPERATURES:
@@ -81,17 +98,21 @@ def tabulate(args):
         stiff = st.get("gamma_stiff")
         print(f"## kBT = {kt:g} (gamma_stiff = "
               f"{'%.1f +- %.1f' % stiff if stiff else st.get('status', 'not run')})\n")
-        print("| B | A/L end 1 | A/L end 2 | reference A/L | gamma / gamma_stiff | reference | "
-              "bond length | sampled t | wall |")
-        print("|---|---|---|---|---|---|---|---|---|")
+        labels = [label for label, _ in refs.get(kt, [])]
+        ref_head = lambda what: "".join(f" {what} RPY {label} |" for label in labels)  # noqa: E731
+        print(f"| B | A/L end 1 | A/L end 2 |{ref_head('A/L')} gamma / gamma_stiff |"
+              f"{ref_head('ratio')} bond length | sampled t | wall |")
+        print("|---" * (7 + 2 * len(labels)) + "|")
         for b in B_VALUES:
             r = rows.get(tag(kt, b))
-            rr = refs.get(kt, {}).get(float(b), {})
-            num = lambda k: f"{float(rr[k]):.3f}" if k in rr else "-"  # noqa: E731
+
+            def num(k):
+                return "".join(f" {float(t[float(b)][k]):.3f} |" if float(b) in t else " - |"
+                               for _, t in refs.get(kt, []))
             if r is None or "friction" not in r:
                 what = r["status"] if r else "not run"
-                print(f"| {b} | {what} | | {num('A_end1_over_L')} | | "
-                      f"{num('gamma_over_gamma_stiff')} | | | |")
+                print(f"| {b} | {what} | |{num('A_end1_over_L')} |"
+                      f"{num('gamma_over_gamma_stiff')} | | |")
                 continue
             g = r["friction"]
             v = r["filament_velocity"]
@@ -110,9 +131,9 @@ def tabulate(args):
             else:
                 friction = "no gamma_stiff yet"
             a1, a2 = r["amplitude_end1"], r["amplitude_end2"]
-            print(f"| {b} | {a1[0]:.3f} +- {a1[1]:.3f} | {a2[0]:.3f} +- {a2[1]:.3f} | "
-                  f"{num('A_end1_over_L')} | {friction} | "
-                  f"{num('gamma_over_gamma_stiff')} | "
+            print(f"| {b} | {a1[0]:.3f} +- {a1[1]:.3f} | {a2[0]:.3f} +- {a2[1]:.3f} |"
+                  f"{num('A_end1_over_L')} {friction} |"
+                  f"{num('gamma_over_gamma_stiff')} "
                   f"{r['bond_length'][0]:.4f} | {r['sampled_t']:.0f} | {r['wall_s']:.0f} s |")
             out_rows.append([kt, b, a1[0], a1[1], a2[0], a2[1], ratio, ratio_e,
                              r["bond_length"][0], r["sampled_t"], r["wall_s"], r["status"]])
@@ -126,6 +147,71 @@ def tabulate(args):
             w.writerows(out_rows)
     if args.plots:
         plots(out_rows, refs, args.out)
+        shape_plot(args.out)
+
+
+def mean_shape(path):
+    """The chain's mean shape over the snapshots after SETTLE_T: bead positions (unwrapped
+    by their images) less the chain's centroid, in (along the force x, along the chain y);
+    None without snapshots. A snapshot's shape is what the thermal chain looks like at that
+    instant; the mean is its steady shape."""
+    with Run(path) as r:
+        f = r.f
+        if "particles/all/position" not in f or "connectivity/filament_bonds" not in f:
+            return None
+        t = f["particles/all/position/time"][:]
+        box = f["particles/all/box/edges/value"][0]
+        keep = [i for i in range(len(t)) if t[i] >= SETTLE_T]
+        if not keep:
+            return None
+        beads = sorted(set(f["connectivity/filament_bonds"][:].ravel().tolist()))
+        acc = None
+        for i in keep:
+            ids = f["particles/all/id/value"][i]
+            where = {int(k): n for n, k in enumerate(ids)}
+            rows = [where[b] for b in beads]
+            pos = f["particles/all/position/value"][i][rows] + f[
+                "particles/all/image/value"][i][rows] * box
+            pos = pos - pos.mean(axis=0)
+            acc = pos if acc is None else acc + pos
+        acc = acc / len(keep)
+        return acc[:, 0], acc[:, 1], len(keep)
+
+
+def shape_plot(out, path="filament-shapes.png"):
+    """One panel per kBT: each run's mean shape (force along x, drawn downwards as in the
+    paper's pictures) beside the others, labelled with B."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    runs = latest_runs(out)
+    temps = [kt for kt in TEMPERATURES if any(tag(kt, b) in runs for b in B_VALUES)]
+    if not temps:
+        return
+    fig, axes = plt.subplots(len(temps), 1, figsize=(11, 2.6 * len(temps)), squeeze=False)
+    for ax, kt in zip(axes[:, 0], temps):
+        x0 = 0.0
+        for b in B_VALUES:
+            t = tag(kt, b)
+            if t not in runs:
+                continue
+            sh = mean_shape(runs[t])
+            if sh is None:
+                continue
+            along_force, along_chain, n = sh
+            ax.plot(along_chain + x0, -along_force, ".-", ms=3, lw=0.8)
+            ax.annotate(f"B = {b}", (x0, 1.0 - along_force.min()), ha="center", fontsize=7)
+            x0 += 16.0
+        ax.set_title(f"kBT = {kt:g}: mean shape after {SETTLE_T:g} t (force downwards)",
+                     fontsize=8)
+        ax.set_aspect("equal")
+        ax.margins(y=0.3)
+        ax.set_xticks([])
+        ax.set_ylabel("position along the force")
+    fig.tight_layout()
+    fig.savefig(os.path.join(out, path), dpi=120)
+    plt.close(fig)
+    print(f"plots: {out}/{path}", file=sys.stderr)
 
 
 def read_reference(path):
@@ -144,11 +230,10 @@ def plots(rows, refs, out):
     import matplotlib.pyplot as plt
 
     def curve(ax, kt, key, style):
-        ref = refs.get(kt, {})
-        bs = sorted(ref)
-        if bs:
-            ax.plot(bs, [float(ref[b][key]) for b in bs], style,
-                    label=f"RPY, no noise (kBT = {kt:g}'s mu, R_SE)")
+        for (label, ref), dash in zip(refs.get(kt, []), ("-", ":", "-.", (0, (5, 1)))):
+            bs = sorted(ref)
+            ax.plot(bs, [float(ref[b][key]) for b in bs], color=style, linestyle=dash,
+                    label=f"RPY {label}, no noise (kBT = {kt:g}'s mu, R_SE)")
 
     def save(fig, ax, ylabel, title, name):
         ax.set_xscale("log")
@@ -167,14 +252,14 @@ def plots(rows, refs, out):
             ax.errorbar([r[1] for r in pts], [r[end] for r in pts], [r[end + 1] for r in pts],
                         fmt=mark, color=col, mfc="none" if kt == 0.1 else col, capsize=2,
                         label=f"kBT = {kt:g}, end {1 if end == 2 else 2}")
-    curve(ax, 1.0, "A_end1_over_L", "k-")
-    curve(ax, 0.1, "A_end1_over_L", "k--")
+    curve(ax, 1.0, "A_end1_over_L", "k")
+    curve(ax, 0.1, "A_end1_over_L", "0.5")
     save(fig, ax, "A / L", "Fig. 8: bending amplitude", "fig8.png")
     fig, ax = plt.subplots(figsize=(5, 3.6))
     pts = [r for r in rows if r[0] == 0.1]
     ax.errorbar([r[1] for r in pts], [r[6] for r in pts], [r[7] for r in pts], fmt="s",
                 capsize=2, label="dpd-par, kBT = 0.1")
-    curve(ax, 0.1, "gamma_over_gamma_stiff", "k--")
-    ax.set_ylim(0.5, 1.1)
+    curve(ax, 0.1, "gamma_over_gamma_stiff", "0.5")
+    ax.set_ylim(bottom=0.0)
     save(fig, ax, "gamma / gamma_stiff", "Fig. 9: friction", "fig9.png")
     print(f"plots: {out}/fig8.png, {out}/fig9.png", file=sys.stderr)
