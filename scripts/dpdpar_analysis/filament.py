@@ -25,6 +25,14 @@ TEMPERATURES = [1.0, 0.1]
 SAMPLE_T = 2000.0
 SETTLE_T = 200.0
 DT = 0.00125
+# The stiff chain's solvent body force (inputs/filament/stiff.toml: 0.01, N f = 60) and the
+# larger ones of the gamma_stiff(F) rows: a Newtonian solvent gives one gamma_stiff at every
+# F, a shear-thinning one (fluid 5 at kBT = 0.1) a smaller one at larger F, and each B is
+# then also set against gamma_stiff at its own force N_f f. A row at body force b samples
+# SAMPLE_T (0.02 / b)^2 (at least STIFF_MIN_T): the error of U goes as 1 / (F sqrt(T)).
+STIFF_BASE = 0.01
+STIFF_FORCES = [0.02, 0.04, 0.08, 0.16]
+STIFF_MIN_T = 200.0
 # The RPY curves (kBT, label, CSV), with fluid 5's mu and R_SE at each kBT; "box" is the
 # scene's periodic 10 x 20 x 10 box (filament_reference.py --box "20 10 10").
 REFERENCES = [
@@ -39,17 +47,32 @@ def tag(kt, b=None):
     return f"kT{kt:g}-stiff" if b is None else f"kT{kt:g}-B{b:g}"
 
 
+def stiff_tag(kt, force):
+    return f"kT{kt:g}-stiff-f{force:g}"
+
+
+def bead_force_total(b, n=31, k_b=100.0, delta_l=0.4519):
+    """N_f f of Eq. 22 (Table IX): the whole filament's driving force at bending number b."""
+    return n * 2.0 * b * (n - 2) * k_b / (n * (n - 1) ** 3 * delta_l)
+
+
 def plan(args):
     quick = args.quick
     for kt in TEMPERATURES:
-        rows = [(tag(kt), "inputs/filament/stiff.toml", [])]
-        rows += [(tag(kt, b), "inputs/filament/filament.toml", [f"filaments[0].B={b}"])
-                 for b in B_VALUES]
-        for t, scene, extra in rows:
+        rows = [(tag(kt), "inputs/filament/stiff.toml", [], SAMPLE_T)]
+        rows += [(tag(kt, b), "inputs/filament/filament.toml", [f"filaments[0].B={b}"],
+                  SAMPLE_T) for b in B_VALUES]
+        # initial velocity: the scene's 0.03 scaled with the force; no spaces in a value
+        # (rows.sh splits the values at them)
+        rows += [(stiff_tag(kt, bf), "inputs/filament/stiff.toml",
+                  [f"fluid.body_force=[{bf},0,0]",
+                   f"fluid.initial_velocity=[{0.03 * bf / STIFF_BASE:g},0,0]"],
+                  max(STIFF_MIN_T, SAMPLE_T * (0.02 / bf) ** 2)) for bf in STIFF_FORCES]
+        for t, scene, extra, sample_t in rows:
             if args.rows and not any(t.startswith(r) for r in args.rows.split()):
                 continue
             settle = 500 if quick else int(SETTLE_T / DT)
-            steps = settle + (1500 if quick else int(SAMPLE_T / DT))
+            steps = settle + (1500 if quick else int(sample_t / DT))
             seed = 900 + zlib.crc32(t.encode()) % 100000
             sets = [f"fluid.kT={kt}", f"run.steps={steps}", f"run.equilibrate={settle}",
                     f"run.seed={seed}"] + extra
@@ -76,6 +99,8 @@ def read(path):
             nf = sum(s["body_force"][0] for s in sc["species"][:1]) * round(
                 sc["density"] * math.prod(sc["box_length"]))
             out["gamma_stiff"] = (nf / u.value, nf * u.stderr / u.value ** 2)
+            out["force"] = nf
+            out["u"] = (u.value, u.stderr)
         return out
 
 
@@ -98,11 +123,21 @@ def tabulate(args):
         stiff = st.get("gamma_stiff")
         print(f"## kBT = {kt:g} (gamma_stiff = "
               f"{'%.1f +- %.1f' % stiff if stiff else st.get('status', 'not run')})\n")
+        curve = stiff_curve(rows, kt)
         labels = [label for label, _ in refs.get(kt, [])]
         ref_head = lambda what: "".join(f" {what} RPY {label} |" for label in labels)  # noqa: E731
-        print(f"| B | A/L end 1 | A/L end 2 |{ref_head('A/L')} gamma / gamma_stiff |"
-              f"{ref_head('ratio')} bond length | sampled t | wall |")
-        print("|---" * (7 + 2 * len(labels)) + "|")
+        if len(curve) > 1:
+            print("gamma_stiff against the solvent's total force N_s f (the same in a Newtonian "
+                  "solvent):\n")
+            print("| N_s f | gamma_stiff | U | sampled t | wall |")
+            print("|---|---|---|---|---|")
+            for force, g, e, r in curve:
+                print(f"| {force:.1f} | {g:.0f} +- {e:.0f} | {r['u'][0]:.5f} +- {r['u'][1]:.5f} | "
+                      f"{r['sampled_t']:.0f} | {r['wall_s']:.0f} s |")
+            print()
+        print(f"| B | A/L end 1 | A/L end 2 |{ref_head('A/L')} gamma / gamma_stiff | "
+              f"gamma / gamma_stiff(N_f f) |{ref_head('ratio')} bond length | sampled t | wall |")
+        print("|---" * (8 + 2 * len(labels)) + "|")
         for b in B_VALUES:
             r = rows.get(tag(kt, b))
 
@@ -111,7 +146,7 @@ def tabulate(args):
                                for _, t in refs.get(kt, []))
             if r is None or "friction" not in r:
                 what = r["status"] if r else "not run"
-                print(f"| {b} | {what} | |{num('A_end1_over_L')} |"
+                print(f"| {b} | {what} | |{num('A_end1_over_L')} | |"
                       f"{num('gamma_over_gamma_stiff')} | | |")
                 continue
             g = r["friction"]
@@ -130,20 +165,28 @@ def tabulate(args):
                 friction = f"{ratio:.3f} +- {ratio_e:.3f}"
             else:
                 friction = "no gamma_stiff yet"
+            # against the stiff chain at the same total force (shear thinning)
+            same, same_e, same_text = math.nan, math.nan, "-"
+            at = stiff_at(curve, bead_force_total(b))
+            if at and abs(v[0]) > 2 * v[1]:
+                same = g[0] / at[0]
+                same_e = same * math.hypot(g[1] / g[0], at[1] / at[0])
+                same_text = f"{same:.3f} +- {same_e:.3f}"
             a1, a2 = r["amplitude_end1"], r["amplitude_end2"]
             print(f"| {b} | {a1[0]:.3f} +- {a1[1]:.3f} | {a2[0]:.3f} +- {a2[1]:.3f} |"
-                  f"{num('A_end1_over_L')} {friction} |"
+                  f"{num('A_end1_over_L')} {friction} | {same_text} |"
                   f"{num('gamma_over_gamma_stiff')} "
                   f"{r['bond_length'][0]:.4f} | {r['sampled_t']:.0f} | {r['wall_s']:.0f} s |")
             out_rows.append([kt, b, a1[0], a1[1], a2[0], a2[1], ratio, ratio_e,
-                             r["bond_length"][0], r["sampled_t"], r["wall_s"], r["status"]])
+                             r["bond_length"][0], r["sampled_t"], r["wall_s"], r["status"],
+                             same, same_e])
         print()
     if args.csv:
         with open(args.csv, "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(["kT", "B", "A_end1_over_L", "err1", "A_end2_over_L", "err2",
                         "gamma_over_gamma_stiff", "err", "bond_length", "sampled_t", "wall_s",
-                        "status"])
+                        "status", "gamma_over_gamma_stiff_same_force", "err_same_force"])
             w.writerows(out_rows)
     if args.plots:
         plots(out_rows, refs, args.out)
@@ -214,6 +257,31 @@ def shape_plot(out, path="filament-shapes.png"):
     print(f"plots: {out}/{path}", file=sys.stderr)
 
 
+def stiff_curve(rows, kt):
+    """gamma_stiff against the total force: [(F, gamma, err, row)], by F."""
+    pts = []
+    for t in [tag(kt)] + [stiff_tag(kt, bf) for bf in STIFF_FORCES]:
+        r = rows.get(t, {})
+        if "gamma_stiff" in r and math.isfinite(r["gamma_stiff"][0]):
+            pts.append((r["force"], r["gamma_stiff"][0], r["gamma_stiff"][1], r))
+    return sorted(pts, key=lambda p: p[0])
+
+
+def stiff_at(curve, force):
+    """gamma_stiff at this total force: log-log interpolation between the measured forces
+    (relative errors interpolated linearly), within 5 % beyond the ends; None outside."""
+    if not curve or not curve[0][0] / 1.05 <= force <= curve[-1][0] * 1.05:
+        return None
+    if force <= curve[0][0]:
+        return curve[0][1], curve[0][2]
+    for (f0, g0, e0, _), (f1, g1, e1, _) in zip(curve, curve[1:]):
+        if force <= f1:
+            w = math.log(force / f0) / math.log(f1 / f0)
+            g = math.exp((1 - w) * math.log(g0) + w * math.log(g1))
+            return g, g * ((1 - w) * e0 / g0 + w * e1 / g1)
+    return curve[-1][1], curve[-1][2]
+
+
 def read_reference(path):
     """B -> row of a filament_reference.py CSV; empty when the file is missing."""
     ref = {}
@@ -240,12 +308,13 @@ def plots(rows, refs, out):
         ax.set_xlabel("B")
         ax.set_ylabel(ylabel)
         ax.set_title(title)
-        ax.legend(fontsize=7)
+        # beside the axes: the points span the whole plot
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
         fig.tight_layout()
         fig.savefig(os.path.join(out, name), dpi=120)
         plt.close(fig)
 
-    fig, ax = plt.subplots(figsize=(5, 3.6))
+    fig, ax = plt.subplots(figsize=(9, 3.6))
     for kt, mark in ((1.0, "o"), (0.1, "s")):
         pts = [r for r in rows if r[0] == kt]
         for end, col in ((2, "C0"), (4, "C1")):
@@ -255,10 +324,15 @@ def plots(rows, refs, out):
     curve(ax, 1.0, "A_end1_over_L", "k")
     curve(ax, 0.1, "A_end1_over_L", "0.5")
     save(fig, ax, "A / L", "Fig. 8: bending amplitude", "fig8.png")
-    fig, ax = plt.subplots(figsize=(5, 3.6))
+    fig, ax = plt.subplots(figsize=(9, 3.6))
     pts = [r for r in rows if r[0] == 0.1]
     ax.errorbar([r[1] for r in pts], [r[6] for r in pts], [r[7] for r in pts], fmt="s",
                 capsize=2, label="dpd-par, kBT = 0.1")
+    same = [r for r in pts if math.isfinite(r[12])]
+    if same:
+        ax.errorbar([r[1] for r in same], [r[12] for r in same], [r[13] for r in same],
+                    fmt="D", mfc="none", capsize=2,
+                    label="dpd-par, kBT = 0.1, against gamma_stiff at the same force")
     curve(ax, 0.1, "gamma_over_gamma_stiff", "0.5")
     ax.set_ylim(bottom=0.0)
     save(fig, ax, "gamma / gamma_stiff", "Fig. 9: friction", "fig9.png")

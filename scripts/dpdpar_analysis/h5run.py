@@ -94,9 +94,14 @@ class Run:
         return 0 if ds is None else int(ds.shape[0])
 
     def sampled_time(self):
-        """Simulated time over which the observables were sampled, as the binary counts it."""
+        """Simulated time over which the observables were sampled, from run.equilibrate to
+        the last step: a continued run's results carry its earlier part too (the checkpoint
+        holds the accumulators), though its series start at the restart."""
         sc = self.scene
-        return self.samples() * float(sc["observe"]["every"]) * sc["run"]["dt"]
+        last = self.attrs.get("final_step")
+        if last is None:
+            return self.samples() * float(sc["observe"]["every"]) * sc["run"]["dt"]
+        return max(0.0, float(last) - sc["run"]["equilibrate"]) * sc["run"]["dt"]
 
     def completed(self):
         """True when the run finished (not interrupted, not unstable) and wrote /results."""
