@@ -117,7 +117,8 @@ short "clusters.sh --quick" bash -c '
     grep -Eq "^\| 13 \| 0\.[0-9]+ \(paper 0.0146\) \| [0-9.]+ \+- " "$1/clusters.txt"
     [ "$(wc -l < "$1/clusters/clusters.csv")" = 11 ]
 ' _ "$scripts_dir"
-# Figs. 8 and 9's pipeline: the fixed chain and two driven ones, 2000 steps each, the table.
+# Figs. 8 and 9's pipeline: the fixed chain (at five forces) and a driven one, 2000 steps
+# each, the table.
 short "filament.sh --quick" bash -c '
     set -e
     env OUT="$1/filament" NO_PLOTS=1 ROWS="kT1-stiff kT1-B50" \
@@ -127,7 +128,8 @@ short "filament.sh --quick" bash -c '
     [ "$(wc -l < "$1/filament/filament.csv")" = 3 ]
 ' _ "$scripts_dir"
 # The filament's deterministic reference (RPY bead-spring model): its own checks (RPY
-# positive definite, forces against the energy, Newton's third law, the rigid limits).
+# positive definite, forces against the energy, Newton's third law, the rigid limits; the
+# periodic sum independent of its split, Hasimoto's lattice, the large-box limit).
 short "filament_reference.py --selftest" bash -c '
     . scripts/pyenv.sh
     "$PY" scripts/filament_reference.py --selftest > "$1/filament-selftest.txt"

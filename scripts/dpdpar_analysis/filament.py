@@ -126,7 +126,7 @@ def tabulate(args):
         curve = stiff_curve(rows, kt)
         labels = [label for label, _ in refs.get(kt, [])]
         ref_head = lambda what: "".join(f" {what} RPY {label} |" for label in labels)  # noqa: E731
-        if len(curve) > 1:
+        if curve:
             print("gamma_stiff against the solvent's total force N_s f (the same in a Newtonian "
                   "solvent):\n")
             print("| N_s f | gamma_stiff | U | sampled t | wall |")
