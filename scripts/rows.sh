@@ -13,7 +13,7 @@ run_rows() {
     while IFS=$'\t' read -r tag scene rest; do
         [ -z "$tag" ] && continue
         local -a sets args restart
-        read -r -a sets <<< "${rest//$'\t'/ }"
+        IFS=$'\t' read -r -a sets <<< "$rest"  # a value may hold spaces
         args=()
         for s in "${sets[@]}"; do args+=(--set "$s"); done
         ck="$out/$tag.checkpoint.h5"
