@@ -93,6 +93,7 @@ def read(path):
                       "bond_length", "end_to_end", "bond_angle_cos"):
                 e = r.result(k)
                 out[k] = (e.value, e.stderr)
+            out["shape"] = shape_name(path)
         else:
             # gamma_stiff = N f / U: the balance over the streaming velocity.
             u = r.result("streaming_velocity")
@@ -135,18 +136,23 @@ def tabulate(args):
                 print(f"| {force:.1f} | {g:.0f} +- {e:.0f} | {r['u'][0]:.5f} +- {r['u'][1]:.5f} | "
                       f"{r['sampled_t']:.0f} | {r['wall_s']:.0f} s |")
             print()
-        print(f"| B | A/L end 1 | A/L end 2 |{ref_head('A/L')} gamma / gamma_stiff | "
-              f"gamma / gamma_stiff(N_f f) |{ref_head('ratio')} bond length | sampled t | wall |")
-        print("|---" * (8 + 2 * len(labels)) + "|")
+        print(f"| B | A/L end 1 | A/L end 2 |{ref_head('A/L')} shape |{ref_head('shape')} "
+              f"gamma / gamma_stiff | gamma / gamma_stiff(N_f f) |{ref_head('ratio')} "
+              "bond length | sampled t | wall |")
+        print("|---" * (9 + 3 * len(labels)) + "|")
         for b in B_VALUES:
             r = rows.get(tag(kt, b))
 
             def num(k):
                 return "".join(f" {float(t[float(b)][k]):.3f} |" if float(b) in t else " - |"
                                for _, t in refs.get(kt, []))
+
+            def word(k):
+                return "".join(f" {t[float(b)][k]} |" if float(b) in t else " - |"
+                               for _, t in refs.get(kt, []))
             if r is None or "friction" not in r:
                 what = r["status"] if r else "not run"
-                print(f"| {b} | {what} | |{num('A_end1_over_L')} | |"
+                print(f"| {b} | {what} | |{num('A_end1_over_L')} |{word('shape')} | |"
                       f"{num('gamma_over_gamma_stiff')} | | |")
                 continue
             g = r["friction"]
@@ -174,7 +180,8 @@ def tabulate(args):
                 same_text = f"{same:.3f} +- {same_e:.3f}"
             a1, a2 = r["amplitude_end1"], r["amplitude_end2"]
             print(f"| {b} | {a1[0]:.3f} +- {a1[1]:.3f} | {a2[0]:.3f} +- {a2[1]:.3f} |"
-                  f"{num('A_end1_over_L')} {friction} | {same_text} |"
+                  f"{num('A_end1_over_L')} {r['shape']} |{word('shape')} {friction} | "
+                  f"{same_text} |"
                   f"{num('gamma_over_gamma_stiff')} "
                   f"{r['bond_length'][0]:.4f} | {r['sampled_t']:.0f} | {r['wall_s']:.0f} s |")
             out_rows.append([kt, b, a1[0], a1[1], a2[0], a2[1], ratio, ratio_e,
@@ -219,6 +226,20 @@ def mean_shape(path):
             acc = pos if acc is None else acc + pos
         acc = acc / len(keep)
         return acc[:, 0], acc[:, 1], len(keep)
+
+
+def shape_name(path):
+    """The mean shape's regime by the deterministic reference's rule (straight, V, U, W;
+    filament_reference.classify), or "-" without snapshots."""
+    sh = mean_shape(path)
+    if sh is None:
+        return "-"
+    import numpy as np
+    import filament_reference as ref
+    along_force, along_chain, _ = sh
+    # the reference's frame: chain along x, force along -z
+    x = np.stack([along_chain, np.zeros_like(along_chain), -along_force], axis=1)
+    return ref.classify(x, ref.DELTA_L_PAPER * (len(x) - 1))[0]
 
 
 def shape_plot(out, path="filament-shapes.png"):
