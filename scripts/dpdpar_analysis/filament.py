@@ -118,6 +118,7 @@ def tabulate(args):
         if table:
             refs.setdefault(kt, []).append((label, table))
     out_rows = []
+    stiff_rows = []
     print("# Figs. 8 and 9: the elastic filament in fluid 5\n")
     for kt in TEMPERATURES:
         st = rows.get(tag(kt), {})
@@ -133,6 +134,8 @@ def tabulate(args):
             print("| N_s f | gamma_stiff | U | sampled t | wall |")
             print("|---|---|---|---|---|")
             for force, g, e, r in curve:
+                stiff_rows.append([kt, force, g, e, r["u"][0], r["u"][1], r["sampled_t"],
+                                   r["wall_s"], r["status"]])
                 print(f"| {force:.1f} | {g:.0f} +- {e:.0f} | {r['u'][0]:.5f} +- {r['u'][1]:.5f} | "
                       f"{r['sampled_t']:.0f} | {r['wall_s']:.0f} s |")
             print()
@@ -195,6 +198,12 @@ def tabulate(args):
                         "gamma_over_gamma_stiff", "err", "bond_length", "sampled_t", "wall_s",
                         "status", "gamma_over_gamma_stiff_same_force", "err_same_force"])
             w.writerows(out_rows)
+        # gamma_stiff against the force beside it: <csv stem>-stiff.csv
+        with open(os.path.splitext(args.csv)[0] + "-stiff.csv", "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["kT", "solvent_force", "gamma_stiff", "err", "streaming_velocity",
+                        "err_u", "sampled_t", "wall_s", "status"])
+            w.writerows(stiff_rows)
     if args.plots:
         plots(out_rows, refs, args.out)
         shape_plot(args.out)
