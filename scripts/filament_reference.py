@@ -95,6 +95,11 @@ E_FORCE = np.array([0.0, 0.0, -1.0])  # direction of the driving force ("down")
 erfc = np.vectorize(math.erfc, otypes=[float])
 
 
+def force_per_bead(B, n=31, k_b=100.0):
+    """Eq. 22: f = 2 B (N_f - 2) k_b / (N_f (N_f - 1)^3 Delta_l), Delta_l = 0.4519."""
+    return 2.0 * B * (n - 2) * k_b / (n * (n - 1) ** 3 * DELTA_L_PAPER)
+
+
 class PeriodicRPY:
     """RPY mobility of beads in a periodic box (Lx, Ly, Lz) with the k = 0 mode left out:
     the mean fluid velocity is zero, as in the DPD box where every solvent particle carries
@@ -142,7 +147,9 @@ class PeriodicRPY:
             k2 * self.box.prod())  # 2: the pair +-k
         khat = k / np.sqrt(k2)[:, None]
         self.k = k
-        self.kt = w[:, None, None] * (np.eye(3) - khat[:, :, None] * khat[:, None, :])
+        kt = w[:, None, None] * (np.eye(3) - khat[:, :, None] * khat[:, None, :])
+        # one tensor row per cos and per sin term of matrix()
+        self.kt9 = np.concatenate([kt, kt]).reshape(-1, 9)
         root_pi = math.sqrt(math.pi)
         self.m0 = 1 - 3 * xi * a / root_pi + 10 * xi ** 3 * a ** 3 / (3 * root_pi)
         self.shifts = np.stack(np.meshgrid(*[np.arange(-1, 2)] * 3, indexing="ij"),
@@ -196,8 +203,7 @@ class PeriodicRPY:
         # cos(k.(x_i - x_j)) = cos(k.x_i) cos(k.x_j) + sin(k.x_i) sin(k.x_j)
         phase = x @ self.k.T
         trig = np.concatenate([np.cos(phase), np.sin(phase)], 1)
-        kt = np.concatenate([self.kt, self.kt]).reshape(-1, 9)
-        recip = np.stack([(trig * kt[:, c]) @ trig.T for c in range(9)], -1)
+        recip = np.stack([(trig * self.kt9[:, c]) @ trig.T for c in range(9)], -1)
         m4 += recip.reshape(n, n, 3, 3)
         return m4.transpose(0, 2, 1, 3).reshape(3 * n, 3 * n) / (6 * math.pi * self.mu * self.a)
 
@@ -396,9 +402,7 @@ class Model:
         return x
 
     def force_per_bead(self, B):
-        """Eq. 22: f = 2 B (N_f - 2) k_b / (N_f (N_f - 1)^3 Delta_l), Delta_l = 0.4519."""
-        n = self.n
-        return 2.0 * B * (n - 2) * self.k_b / (n * (n - 1) ** 3 * DELTA_L_PAPER)
+        return force_per_bead(B, self.n, self.k_b)
 
 
 def gamma_stiff(model, x, direction=E_FORCE, a=None):

@@ -51,11 +51,6 @@ def stiff_tag(kt, force):
     return f"kT{kt:g}-stiff-f{force:g}"
 
 
-def bead_force_total(b, n=31, k_b=100.0, delta_l=0.4519):
-    """N_f f of Eq. 22 (Table IX): the whole filament's driving force at bending number b."""
-    return n * 2.0 * b * (n - 2) * k_b / (n * (n - 1) ** 3 * delta_l)
-
-
 def plan(args):
     quick = args.quick
     for kt in TEMPERATURES:
@@ -93,7 +88,8 @@ def read(path):
                       "bond_length", "end_to_end", "bond_angle_cos"):
                 e = r.result(k)
                 out[k] = (e.value, e.stderr)
-            out["shape"] = shape_name(path)
+            out["mean_shape"] = mean_shape(path)
+            out["shape"] = shape_name(out["mean_shape"])
         else:
             # gamma_stiff = N f / U: the balance over the streaming velocity.
             u = r.result("streaming_velocity")
@@ -106,6 +102,7 @@ def read(path):
 
 
 def tabulate(args):
+    import filament_reference as ref_model
     rows = {t: read(p) for t, p in latest_runs(args.out).items()}
     # Each temperature against the RPY curves with fluid 5's mu and R_SE at that kBT.
     specs = REFERENCES
@@ -167,7 +164,8 @@ def tabulate(args):
                 ratio, ratio_e = math.nan, math.nan
             # gamma = f N / v means nothing while v is within two errors of zero (low B at
             # kBT = 1, where the drive is small against the noise).
-            if not abs(v[0]) > 2 * v[1]:
+            resolved = abs(v[0]) > 2 * v[1]
+            if not resolved:
                 friction = f"not resolved (v = {v[0]:.2g} +- {v[1]:.1g})"
                 ratio, ratio_e = math.nan, math.nan
             elif stiff:
@@ -176,8 +174,8 @@ def tabulate(args):
                 friction = "no gamma_stiff yet"
             # against the stiff chain at the same total force (shear thinning)
             same, same_e, same_text = math.nan, math.nan, "-"
-            at = stiff_at(curve, bead_force_total(b))
-            if at and abs(v[0]) > 2 * v[1]:
+            at = stiff_at(curve, 31 * ref_model.force_per_bead(b))  # N_f f, Table IX
+            if at and resolved:
                 same = g[0] / at[0]
                 same_e = same * math.hypot(g[1] / g[0], at[1] / at[0])
                 same_text = f"{same:.3f} +- {same_e:.3f}"
@@ -206,7 +204,7 @@ def tabulate(args):
             w.writerows(stiff_rows)
     if args.plots:
         plots(out_rows, refs, args.out)
-        shape_plot(args.out)
+        shape_plot(rows, args.out)
 
 
 def mean_shape(path):
@@ -237,41 +235,36 @@ def mean_shape(path):
         return acc[:, 0], acc[:, 1], len(keep)
 
 
-def shape_name(path):
-    """The mean shape's regime by the deterministic reference's rule (straight, V, U, W;
-    filament_reference.classify), or "-" without snapshots."""
-    sh = mean_shape(path)
+def shape_name(sh):
+    """A mean shape's regime by the deterministic reference's rule (straight, V, U, W;
+    filament_reference.classify), or "-" without snapshots (sh None)."""
     if sh is None:
         return "-"
     import numpy as np
-    import filament_reference as ref
+    import filament_reference as ref_model
     along_force, along_chain, _ = sh
     # the reference's frame: chain along x, force along -z
     x = np.stack([along_chain, np.zeros_like(along_chain), -along_force], axis=1)
-    return ref.classify(x, ref.DELTA_L_PAPER * (len(x) - 1))[0]
+    return ref_model.classify(x, ref_model.DELTA_L_PAPER * (len(x) - 1))[0]
 
 
-def shape_plot(out, path="filament-shapes.png"):
-    """One panel per kBT: each run's mean shape (force along x, drawn downwards as in the
-    paper's pictures) beside the others, labelled with B."""
+def shape_plot(rows, out, path="filament-shapes.png"):
+    """One panel per kBT: each run's mean shape (read()'s; force along x, drawn downwards as
+    in the paper's pictures) beside the others, labelled with B."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    runs = latest_runs(out)
-    temps = [kt for kt in TEMPERATURES if any(tag(kt, b) in runs for b in B_VALUES)]
+    shapes = {t: r["mean_shape"] for t, r in rows.items() if r.get("mean_shape") is not None}
+    temps = [kt for kt in TEMPERATURES if any(tag(kt, b) in shapes for b in B_VALUES)]
     if not temps:
         return
     fig, axes = plt.subplots(len(temps), 1, figsize=(11, 2.6 * len(temps)), squeeze=False)
     for ax, kt in zip(axes[:, 0], temps):
         x0 = 0.0
         for b in B_VALUES:
-            t = tag(kt, b)
-            if t not in runs:
+            if tag(kt, b) not in shapes:
                 continue
-            sh = mean_shape(runs[t])
-            if sh is None:
-                continue
-            along_force, along_chain, n = sh
+            along_force, along_chain, _ = shapes[tag(kt, b)]
             ax.plot(along_chain + x0, -along_force, ".-", ms=3, lw=0.8)
             ax.annotate(f"B = {b}", (x0, 1.0 - along_force.min()), ha="center", fontsize=7)
             x0 += 16.0
