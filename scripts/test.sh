@@ -134,6 +134,12 @@ short "filament_reference.py --selftest" bash -c '
     . scripts/pyenv.sh
     "$PY" scripts/filament_reference.py --selftest > "$1/filament-selftest.txt"
 ' _ "$scripts_dir"
+# The periodic slit's point-force mobility (Table IV's images and far wall): its free-space
+# limits, Lorentz's one wall, Faxen's quarter plane and midplane, the image sum's window.
+short "slit_reference.py --selftest" bash -c '
+    . scripts/pyenv.sh
+    "$PY" scripts/slit_reference.py --selftest > "$1/slit-selftest.txt"
+' _ "$scripts_dir"
 # The stability map's pipeline: two dt ladders, the second stops as unstable.
 short "stability.sh --quick" bash -c '
     set -e

@@ -1,0 +1,254 @@
+#!/usr/bin/env python3
+"""Point-force mobility in a periodic slit: what the wall corrections of Table IV (Pan et
+al., PRE 78, 046706 (2008), Eqs. 14 and 15) leave out for the simulated box.
+
+Eqs. 14 and 15 give the drag of one sphere near one wall (Eq. 14) or midway between the
+centre and a wall of a channel (Eq. 15, Faxen's coefficient 0.6526). The simulated box is
+periodic along x and y (Lx = 15, Ly = 6, H = 8 for Table IV): the body has images, and the
+array of bodies slows the channel's mean flow (the k = 0 mode, a Couette response to the
+sheet of force F / (Lx Ly) at the body's height). This script computes, at the point-force
+level, the regular part of the flow a force F e_x at height h induces at its own position,
+
+  G_x(h) = u_x(r0) - (the free Stokeslet's singular self-part),
+
+(1) for the slit alone (both walls, no images) and (2) for the periodic slit (walls and
+images), and the difference between (2) and the one-wall or Faxen term that Eq. 14 or 15
+already holds. The corrected undisturbed velocity is then
+
+  U_inf = U_inf(Eq. 14 or 15) - F (G_x,periodic slit(h) - G_x,eq(h)),   G_x,eq < 0:
+
+the body pushes -F on the fluid, whose regular flow at the body, -F G_x, adds to the
+undisturbed flow (Eq. 14 is U_inf = U - F G_x with Lorentz's one-wall G_x). The images and the
+mean-flow deficit make G_x less negative, so U_inf falls and Cs rises.
+
+Method (derived here; the Stokes equations in a slit, Fourier-transformed along the walls):
+for a lateral wave vector k at angle theta to the force, the flow along k (u_par), across
+k in the wall plane (u_perp), normal to the walls (w) and the pressure satisfy
+  mu (D^2 - k^2) u_perp = -F_perp delta(z - h),
+  (D^2 - k^2)^2 w = i k F_par delta'(z - h) / mu,   u_par = (i / k) D w,
+with u = 0 at z = 0 and z = H (no-slip, in the walls' frame), F_par = F cos theta,
+F_perp = -F sin theta. So
+  u_x(k, h) = F [cos^2 theta a_par(k) + sin^2 theta a_perp(k)],
+  a_perp = sinh(k h) sinh(k (H - h)) / (mu k sinh(k H))          (a_perp(0) = h (H - h) / (mu H)),
+  a_par  = -w1'(h) / mu, w1 the biharmonic solution with w, w' = 0 at both walls and at h
+           [w] = [w'] = [w'''] = 0, [w''] = 1 (solved as an 8 x 8 linear system).
+Far from the walls (k h, k (H - h) large) a_par -> 1 / (4 mu k), a_perp -> 1 / (2 mu k), the
+free Stokeslet's lateral transform. Then
+  (1) G_x,slit(h) = (1 / 4 pi) int_0^inf k [a_par + a_perp - 3 / (4 mu k)] dk,
+  (2) G_x,periodic(h) = G_x,slit(h) + sum_{n != 0} G_slit(n)   (images at lattice vectors n),
+      the image sum from Poisson's formula with a Gaussian window exp(-k^2/K^2) on both sides:
+      sum_n!=0 = lim_K [ (1/A) sum_k u_x(k) w(k) - (1 / 4 pi) int k (a_par + a_perp) w dk ],
+      A = Lx Ly, the k = 0 term a_perp(0) (a periodic pressure has no mean gradient).
+Checks (--selftest): the free-space limits of a_par and a_perp; one wall (H >> h) gives
+Lorentz's -9 / (16 6 pi mu h); the quarter plane h = H/4 Faxen's -0.6526 / (6 pi mu h) and the
+midplane -1.004 / (6 pi mu h) (Happel & Brenner, Low Reynolds Number Hydrodynamics, 1965,
+Sec. 7-4); the image sum does not depend on the window K and tends to the k = 0 term
+h (H - h) / (mu H A) as the box grows.
+
+Usage:
+  slit_reference.py --selftest
+  slit_reference.py --box "15 6 8" --height 1.5 --eq 14    # Table IV, uniform flow
+  slit_reference.py --box "15 6 8" --height 2 --eq 15      # Table IV, Poiseuille flow
+"""
+import argparse
+import math
+import sys
+
+import numpy as np
+
+
+def a_perp(k, h, gap):
+    """mu * a_perp(k): the transverse response, exact, stable for large k."""
+    k = np.asarray(k, dtype=float)
+    out = np.empty_like(k)
+    small = k * gap < 1e-8
+    out[small] = h * (gap - h) / gap
+    kk = k[~small]
+    # sinh(kh) sinh(k(H-h)) / sinh(kH) in exponentials that never overflow
+    num = (-np.expm1(-2 * kk * h)) * (-np.expm1(-2 * kk * (gap - h)))
+    den = 2 * (-np.expm1(-2 * kk * gap))
+    out[~small] = num / den / kk
+    return out
+
+
+def _basis(z, k, z0, z1, s, m):
+    """(f, f', f'', f''') of f = (z - z0)^m exp(s k (z - z1)), m in {0, 1}."""
+    e = math.exp(s * k * (z - z1))
+    sk = s * k
+    if m == 0:
+        return [e, sk * e, sk * sk * e, sk ** 3 * e]
+    t = z - z0
+    return [(sk ** n * t + n * sk ** (n - 1)) * e if n else t * e for n in range(4)]
+
+
+def a_par_one(k, h, gap):
+    """mu * a_par(k) from the 8 x 8 biharmonic system (k > 0)."""
+    if k * min(h, gap - h) > 36:
+        return 1.0 / (4 * k)  # the walls' reflection is below exp(-72)
+    if k * gap < 1e-4:
+        return a_par_zero(h, gap)  # the basis degenerates; the error is O((k H)^2)
+    # lower side [0, h]: exp(k(z-h)), (z-h) exp(k(z-h)), exp(-kz), z exp(-kz)
+    lower = [(h, h, 1, 0), (h, h, 1, 1), (0, 0, -1, 0), (0, 0, -1, 1)]
+    # upper side [h, H]: exp(-k(z-h)), (z-h) exp(-k(z-h)), exp(k(z-H)), (z-H) exp(k(z-H))
+    upper = [(h, h, -1, 0), (h, h, -1, 1), (gap, gap, 1, 0), (gap, gap, 1, 1)]
+    m = np.zeros((8, 8))
+    rhs = np.zeros(8)
+    for j, (z0, z1, s, p) in enumerate(lower):
+        f0 = _basis(0.0, k, z0, z1, s, p)
+        fh = _basis(h, k, z0, z1, s, p)
+        m[0, j], m[1, j] = f0[0], f0[1]
+        for n in range(4):
+            m[4 + n, j] = -fh[n]
+    for j, (z0, z1, s, p) in enumerate(upper):
+        fg = _basis(gap, k, z0, z1, s, p)
+        fh = _basis(h, k, z0, z1, s, p)
+        m[2, 4 + j], m[3, 4 + j] = fg[0], fg[1]
+        for n in range(4):
+            m[4 + n, 4 + j] = fh[n]
+    rhs[6] = 1.0  # [w''] = 1
+    c = np.linalg.solve(m, rhs)
+    wp = sum(c[j] * _basis(h, k, *lower[j])[1] for j in range(4))
+    return -wp
+
+
+def a_par_zero(h, gap):
+    """mu * a_par as k -> 0: the Couette response to the sheet force less the Poiseuille
+    backflow of equal flux (a pressure gradient along k blocks the net flux), at z = h."""
+    return h * (gap - h) / gap - 3 * h * h * (gap - h) ** 2 / gap ** 3
+
+
+def a_par(k, h, gap):
+    k = np.asarray(k, dtype=float)
+    out = np.empty_like(k)
+    flat = out.reshape(-1)
+    for i, kv in enumerate(k.reshape(-1)):
+        flat[i] = a_par_one(kv, h, gap) if kv > 0 else 0.0
+    return out
+
+
+def _radial(f, kmax, n=40000):
+    """int_0^kmax f(k) dk by the composite Simpson rule (f smooth)."""
+    k = np.linspace(0.0, kmax, 2 * n + 1)
+    y = f(k)
+    return (k[1] - k[0]) / 3 * (y[0] + y[-1] + 4 * y[1:-1:2].sum() + 2 * y[2:-1:2].sum())
+
+
+def slit_self(h, gap):
+    """mu * G_x of the slit alone at the force's own position (< 0)."""
+    kmax = 40.0 / min(h, gap - h)
+
+    def integrand(k):
+        kp = np.maximum(k, 1e-300)
+        # k (a_par + a_perp) -> 0 at k = 0; the free part 3 / (4 k) times k is 3/4
+        return np.where(k > 0, kp * (a_par(kp, h, gap) + a_perp(kp, h, gap)), 0.0) - 0.75
+
+    return _radial(integrand, kmax, n=4000) / (4 * math.pi)
+
+
+def image_sum(h, gap, lx, ly, window):
+    """mu * sum over the images n != 0 of the slit's G_x(n) (k = 0 mean mode included)."""
+    kmax = 1.7 * window  # exp(-(k/K)^8) < 1e-30 beyond
+    dkx, dky = 2 * math.pi / lx, 2 * math.pi / ly
+    nx, ny = int(kmax / dkx) + 1, int(kmax / dky) + 1
+    kx = dkx * np.arange(-nx, nx + 1)
+    ky = dky * np.arange(-ny, ny + 1)
+    kxg, kyg = np.meshgrid(kx, ky, indexing="ij")
+    kk = np.hypot(kxg, kyg)
+    keep = (kk <= kmax) & (kk > 0)
+    kv = kk[keep]
+    cos2 = (kxg[keep] / kv) ** 2
+    # a_par depends on |k| only: solve once per distinct |k|
+    uniq, inv = np.unique(np.round(kv, 12), return_inverse=True)
+    ap = a_par(uniq, h, gap)[inv]
+    at = a_perp(kv, h, gap)
+    w = np.exp(-(kv / window) ** 8)
+    lattice = (np.sum((cos2 * ap + (1 - cos2) * at) * w) + h * (gap - h) / gap) / (lx * ly)
+
+    def integrand(k):
+        kp = np.maximum(k, 1e-300)
+        return np.where(k > 0, kp * (a_par(kp, h, gap) + a_perp(kp, h, gap)), 0.0) * np.exp(
+            -(k / window) ** 8)
+
+    integral = _radial(integrand, kmax, n=3000) / (4 * math.pi)
+    return lattice - integral
+
+
+def periodic_slit(h, gap, lx, ly, window=None):
+    """(mu G_x slit alone, mu image sum): the force's own flow, both in 1 / mu units."""
+    if window is None:
+        window = 100.0 / min(lx, ly)  # converged to 1e-7 for Table IV (K = 8 .. 24)
+    return slit_self(h, gap), image_sum(h, gap, lx, ly, window)
+
+
+def eq_term(eq, h, gap):
+    """mu * G_x that Eq. 14 (one wall, Lorentz) or Eq. 15 (Faxen, h = H/4) holds."""
+    if eq == 14:
+        return -9.0 / 16.0 / (6 * math.pi * h)
+    if eq == 15:
+        return -0.6526 / (6 * math.pi * h)
+    raise ValueError(eq)
+
+
+def selftest():
+    ok = True
+
+    def check(name, got, want, tol):
+        nonlocal ok
+        good = abs(got - want) <= tol * max(1.0, abs(want))
+        ok &= good
+        print(f"{'ok  ' if good else 'FAIL'} {name}: {got:.6g} (expected {want:.6g}, tol {tol:g})")
+
+    # free-space limits
+    k = 30.0
+    check("a_par far from walls * 4k", a_par_one(k, 4.0, 8.0) * 4 * k, 1.0, 1e-9)
+    check("a_perp far from walls * 2k", float(a_perp(np.array([k]), 4.0, 8.0)[0]) * 2 * k, 1.0, 1e-9)
+    check("a_perp(0) = h (H - h) / H", float(a_perp(np.array([0.0]), 2.0, 8.0)[0]), 1.5, 1e-12)
+    # the 8 x 8 solve near the walls against the same solve just below the switch to free
+    check("a_par continuous at the free switch", a_par_one(35.9 / 2.0, 2.0, 8.0) * 4 * 35.9 / 2,
+          1.0, 1e-12)
+    check("a_par(k H = 1e-2) against its k -> 0 limit", a_par_one(1e-2 / 8, 2.0, 8.0),
+          a_par_zero(2.0, 8.0), 1e-4)
+    # one wall: Lorentz 9/16
+    h = 1.0
+    check("one wall (H = 60 h): -6 pi mu h G", -6 * math.pi * h * slit_self(h, 60.0), 0.5625 + 0.0, 2e-2)
+    # Faxen, two walls
+    check("quarter plane: -6 pi mu h G", -6 * math.pi * 2.0 * slit_self(2.0, 8.0), 0.6526, 2e-3)
+    check("midplane: -6 pi mu h G", -6 * math.pi * 4.0 * slit_self(4.0, 8.0), 1.004, 2e-3)
+    # the image sum: independent of the window, and the k = 0 term for a large box
+    s1 = image_sum(2.0, 8.0, 15.0, 6.0, 4.0)
+    s2 = image_sum(2.0, 8.0, 15.0, 6.0, 8.0)
+    check("image sum, window 4 against 8", s1, s2, 1e-4)
+    # far images are 2-D dipoles (1 / rho^2): the sum scales as 1 / A for a growing box
+    b60 = image_sum(2.0, 8.0, 60.0, 60.0, 2.0) * 60 * 60
+    b120 = image_sum(2.0, 8.0, 120.0, 120.0, 2.0) * 120 * 120
+    check("image sum * A, box 60 against 120", b60, b120, 2e-2)
+    return ok
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--selftest", action="store_true")
+    p.add_argument("--box", default="15 6 8", help="Lx Ly H")
+    p.add_argument("--height", type=float, default=1.5, help="h above the lower wall")
+    p.add_argument("--eq", type=int, default=14, choices=[14, 15])
+    p.add_argument("--radius", type=float, default=0.2147, help="R_SE (fluid 7)")
+    p.add_argument("--window", type=float, default=None)
+    a = p.parse_args()
+    if a.selftest:
+        sys.exit(0 if selftest() else 1)
+    lx, ly, gap = (float(v) for v in a.box.split())
+    self_part, images = periodic_slit(a.height, gap, lx, ly, a.window)
+    eq = eq_term(a.eq, a.height, gap)
+    k0 = a.height * (gap - a.height) / gap / (lx * ly)
+    d = self_part + images - eq
+    # F / (mu U_inf) = 6 pi R_SE (Cs / 6): the factor on Cs at Cs / 6 = 1
+    factor = 1.0 / (1.0 - 6 * math.pi * a.radius * d)
+    print(f"box {lx:g} x {ly:g} x {gap:g}, h = {a.height:g}; mu G_x at the force:")
+    print(f"  slit alone           {self_part:+.6f}  (Eq. {a.eq}'s term {eq:+.6f})")
+    print(f"  images               {images:+.6f}  (the k = 0 mean flow alone {k0:+.6f})")
+    print(f"  delta (all - Eq. {a.eq})  {d:+.6f}:  U_inf = U_inf(Eq. {a.eq}) - F delta / mu")
+    print(f"  Cs with the images and both walls = {factor:.5f} x Cs(Eq. {a.eq}) "
+          f"(R_SE = {a.radius:g}, Cs / 6 near 1)")
+
+if __name__ == "__main__":
+    main()
