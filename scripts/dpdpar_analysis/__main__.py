@@ -74,8 +74,10 @@ def main(argv=None):
     s.set_defaults(run=walls.report)
 
     s = sub.add_parser("table4", help="Table IV from runs of the table4 scenes, combined per row")
-    s.add_argument("files", nargs="+", metavar="FILE.h5")
+    s.add_argument("files", nargs="*", metavar="FILE.h5")
     s.add_argument("--csv", default=None, metavar="FILE", help="append one row per run")
+    s.add_argument("--from-csv", default=None, metavar="FILE",
+                   help="the rows of an earlier --csv (latest file of each run) instead of files")
     s.set_defaults(run=table4.report)
 
     s = sub.add_parser("clusters-plan", help="clusters.sh's runs: tag, scene, --set values")
