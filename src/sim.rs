@@ -669,7 +669,13 @@ impl Engine {
         }
         self.timers.lap(Section::Comm);
         self.sort_owned();
-        let (first, last) = (self.cells_column(1), self.cells_column(self.dec.ncx));
+        let (first, mut last) = (self.cells_column(1), self.cells_column(self.dec.ncx));
+        if self.la.is_some() && self.bonded.is_none() {
+            // The Lowe-Andersen sweep reads the right neighbour's first column only (its
+            // pairs live on the rank left of their boundary), so nothing goes right: every
+            // halo message of the step halves. Bonds need both sides.
+            last = (last.1, last.1);
+        }
         self.timers.lap(Section::Neighbour);
         self.halo.borders(t, &mut self.p, first, last);
         if self.pair.needs_velocity() {
