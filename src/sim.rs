@@ -564,32 +564,48 @@ impl Engine {
         la.ghost_v.clear();
         la.ghost_v.resize(total - n, [0.0; 3]);
         la.impulse.iter_mut().for_each(|q| *q = [0.0; 3]);
+        let last = la.work.ncols - 1;
         for px in 0..2 {
             self.timers.lap(Section::Thermostat);
             self.halo.forward_ghosts(t, &p.v, &mut la.ghost_v, n);
             self.timers.lap(Section::Comm);
             let (v, gv) = (&p.v, &la.ghost_v);
-            la.work.load_v(|s| {
+            let source = |s: u32| {
                 let s = s as usize;
                 if s < n {
                     v[s]
                 } else {
                     gv[s - n]
                 }
-            });
+            };
+            // Phase 1 keeps phase 0's velocities: only the edge columns can have changed
+            // elsewhere (the left neighbour's sweep of column 0, the owner's of the ghosts).
+            if px == 0 {
+                la.work.load_v(source);
+            } else {
+                for j in [0, last] {
+                    la.work.reload_v(la.work.column_entries(j), source);
+                }
+            }
             la.thermostat.sweep(&mut la.work, px, &mut la.impulse);
             la.changed.clear();
             la.changed.resize(total - n, false);
-            for k in 0..la.work.src.len() {
-                if !la.work.column_in_phase(la.work.col[k] as usize, px) {
+            // Back to the sources: after phase 0 the edge columns it changed (the halo
+            // forwards column 0 and reverses the ghosts now), after phase 1 every column
+            // either phase changed (interior columns are in both).
+            for j in 0..=last {
+                let edge = j == 0 || j == last;
+                if !la.work.column_in_phase(j, px) || (px == 0 && !edge) {
                     continue;
                 }
-                let s = la.work.src[k] as usize;
-                if s < n {
-                    p.v[s] = la.work.v[k];
-                } else {
-                    la.ghost_v[s - n] = la.work.v[k];
-                    la.changed[s - n] = true;
+                for k in la.work.column_entries(j) {
+                    let s = la.work.src[k] as usize;
+                    if s < n {
+                        p.v[s] = la.work.v[k];
+                    } else {
+                        la.ghost_v[s - n] = la.work.v[k];
+                        la.changed[s - n] = true;
+                    }
                 }
             }
             self.timers.lap(Section::Thermostat);

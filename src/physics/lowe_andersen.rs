@@ -701,6 +701,20 @@ impl LaWork {
         separation(&self.xs, self.pairs[k], self.shifts[k], &self.shift_values)
     }
 
+    /// The entries of local column `j` (entries are sorted by cell, cells column-major).
+    #[inline]
+    pub fn column_entries(&self, j: usize) -> std::ops::Range<usize> {
+        let per = self.ny * self.nz;
+        self.start[j * per] as usize..self.start[(j + 1) * per] as usize
+    }
+
+    /// Velocities of the entries in `range` from their source (see [`LaWork::load_v`]).
+    pub fn reload_v(&mut self, range: std::ops::Range<usize>, v: impl Fn(u32) -> [f64; 3]) {
+        for e in range {
+            self.v[e] = v(self.src[e]);
+        }
+    }
+
     /// True when phase `px` (x-parity of the block corners) changes entries of local column
     /// `j`: interior columns always, the edges only when a corner of that parity is here.
     #[inline]
