@@ -36,14 +36,15 @@ Far from the walls (k h, k (H - h) large) a_par -> 1 / (4 mu k), a_perp -> 1 / (
 free Stokeslet's lateral transform. Then
   (1) G_x,slit(h) = (1 / 4 pi) int_0^inf k [a_par + a_perp - 3 / (4 mu k)] dk,
   (2) G_x,periodic(h) = G_x,slit(h) + sum_{n != 0} G_slit(n)   (images at lattice vectors n),
-      the image sum from Poisson's formula with a Gaussian window exp(-k^2/K^2) on both sides:
+      the image sum from Poisson's formula with a window w = exp(-(k/K)^8) on both sides
+      (flat near k = 0, so the smoothing it stands for leaves the images' field alone):
       sum_n!=0 = lim_K [ (1/A) sum_k u_x(k) w(k) - (1 / 4 pi) int k (a_par + a_perp) w dk ],
       A = Lx Ly, the k = 0 term a_perp(0) (a periodic pressure has no mean gradient).
 Checks (--selftest): the free-space limits of a_par and a_perp; one wall (H >> h) gives
 Lorentz's -9 / (16 6 pi mu h); the quarter plane h = H/4 Faxen's -0.6526 / (6 pi mu h) and the
 midplane -1.004 / (6 pi mu h) (Happel & Brenner, Low Reynolds Number Hydrodynamics, 1965,
-Sec. 7-4); the image sum does not depend on the window K and tends to the k = 0 term
-h (H - h) / (mu H A) as the box grows.
+Sec. 7-4); the image sum does not depend on the window K, and in a large square box it is
+(a_perp(0) - a_par(0+)) / (2 mu A): the k = 0 mode less the cell's share near k = 0.
 
 Usage:
   slit_reference.py --selftest
@@ -215,13 +216,16 @@ def selftest():
     check("quarter plane: -6 pi mu h G", -6 * math.pi * 2.0 * slit_self(2.0, 8.0), 0.6526, 2e-3)
     check("midplane: -6 pi mu h G", -6 * math.pi * 4.0 * slit_self(4.0, 8.0), 1.004, 2e-3)
     # the image sum: independent of the window, and the k = 0 term for a large box
-    s1 = image_sum(2.0, 8.0, 15.0, 6.0, 4.0)
-    s2 = image_sum(2.0, 8.0, 15.0, 6.0, 8.0)
-    check("image sum, window 4 against 8", s1, s2, 1e-4)
-    # far images are 2-D dipoles (1 / rho^2): the sum scales as 1 / A for a growing box
-    b60 = image_sum(2.0, 8.0, 60.0, 60.0, 2.0) * 60 * 60
-    b120 = image_sum(2.0, 8.0, 120.0, 120.0, 2.0) * 120 * 120
-    check("image sum * A, box 60 against 120", b60, b120, 2e-2)
+    s1 = image_sum(2.0, 8.0, 15.0, 6.0, 8.0)
+    s2 = image_sum(2.0, 8.0, 15.0, 6.0, 16.0)
+    check("image sum, window 8 against 16", s1, s2, 1e-6)
+    # A large square box: the sum is the k = 0 mode less the cell's share of the lattice
+    # sum near k = 0, where u_x(k) tends to cos^2 a_par(0+) + sin^2 a_perp(0), averaged 1/2
+    # each over a square cell: A sum -> (a_perp(0) - a_par(0+)) / 2.
+    big = (1.5 - a_par_zero(2.0, 8.0)) / 2
+    for side in (60.0, 120.0):
+        check(f"image sum * A, square box {side:g}", image_sum(2.0, 8.0, side, side, 2.0) * side ** 2,
+              big, 1e-4)
     return ok
 
 
