@@ -107,6 +107,9 @@ def main(argv=None):
                         "KT; repeat for more (default: filament.REFERENCES, the isolated "
                         "chain and the chain in the scene's periodic box at each kBT)")
     s.add_argument("--csv", default=None)
+    s.add_argument("--stiff-csv", default=None, metavar="CSV",
+                   help="an earlier <csv>-stiff.csv: its gamma_stiff rows stand in for stiff "
+                        "runs that OUT does not hold")
     s.add_argument("--plots", action="store_true")
     s.set_defaults(run=filament.tabulate)
 

@@ -31,6 +31,8 @@ DT = 0.00125
 # then also set against gamma_stiff at its own force N_f f. A row at body force b samples
 # SAMPLE_T (0.02 / b)^2 (at least STIFF_MIN_T): the error of U goes as 1 / (F sqrt(T)).
 STIFF_BASE = 0.01
+# Solvent particles of inputs/filament/stiff.toml (n = 3 in 10 x 20 x 10).
+STIFF_SOLVENT = 6000
 STIFF_FORCES = [0.02, 0.04, 0.08, 0.16]
 STIFF_MIN_T = 200.0
 # The RPY curves (kBT, label, CSV), with fluid 5's mu and R_SE at each kBT; "box" is the
@@ -101,9 +103,29 @@ def read(path):
         return out
 
 
+def stored_stiff(path):
+    """Rows of an earlier `<csv>-stiff.csv` as stiff rows by tag: the plan's stiff rows
+    (and hand runs at the plan's forces) whose files are gone but whose numbers stay."""
+    out = {}
+    with open(path) as f:
+        for c in csv.DictReader(f):
+            kt, force = float(c["kT"]), float(c["solvent_force"])
+            bf = force / STIFF_SOLVENT
+            t = tag(kt) if math.isclose(bf, STIFF_BASE) else stiff_tag(kt, round(bf, 6))
+            out[t] = {"kt": kt, "status": c["status"] + " (stored)", "force": force,
+                      "gamma_stiff": (float(c["gamma_stiff"]), float(c["err"])),
+                      "u": (float(c["streaming_velocity"]), float(c["err_u"])),
+                      "sampled_t": float(c["sampled_t"]), "wall_s": float(c["wall_s"])}
+    return out
+
+
 def tabulate(args):
     import filament_reference as ref_model
     rows = {t: read(p) for t, p in latest_runs(args.out).items()}
+    if getattr(args, "stiff_csv", None):
+        for t, r in stored_stiff(args.stiff_csv).items():
+            if "gamma_stiff" not in rows.get(t, {}):
+                rows[t] = r
     # Each temperature against the RPY curves with fluid 5's mu and R_SE at that kBT.
     specs = REFERENCES
     if args.reference:
