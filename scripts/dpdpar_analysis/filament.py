@@ -112,7 +112,8 @@ def stored_stiff(path):
             kt, force = float(c["kT"]), float(c["solvent_force"])
             bf = force / STIFF_SOLVENT
             t = tag(kt) if math.isclose(bf, STIFF_BASE) else stiff_tag(kt, round(bf, 6))
-            out[t] = {"kt": kt, "status": c["status"] + " (stored)", "force": force,
+            status = c["status"] if c["status"].endswith("(stored)") else c["status"] + " (stored)"
+            out[t] = {"kt": kt, "status": status, "force": force,
                       "gamma_stiff": (float(c["gamma_stiff"]), float(c["err"])),
                       "u": (float(c["streaming_velocity"]), float(c["err_u"])),
                       "sampled_t": float(c["sampled_t"]), "wall_s": float(c["wall_s"])}
