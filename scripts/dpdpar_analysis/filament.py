@@ -123,7 +123,7 @@ def stored_stiff(path):
 def tabulate(args):
     import filament_reference as ref_model
     rows = {t: read(p) for t, p in latest_runs(args.out).items()}
-    if getattr(args, "stiff_csv", None):
+    if args.stiff_csv:
         for t, r in stored_stiff(args.stiff_csv).items():
             if "gamma_stiff" not in rows.get(t, {}):
                 rows[t] = r

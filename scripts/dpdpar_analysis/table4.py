@@ -54,20 +54,19 @@ def corrected(r, box, h, r_se, r_se_inf=R_SE_INF):
     """Adds cs6_images and cs6_inf (with their errors, the same relative error) to row r."""
     d = image_delta(r["flow"], box, h)
     factor = 1.0 / (1.0 - 6 * math.pi * r_se * r["cs6"] * d)
-    ratio = r_se / r_se_inf
     r["cs6_images"] = r["cs6"] * factor
-    r["cs6_inf"] = r["cs6_images"] * ratio
+    r["cs6_inf"] = r["cs6_images"] * r_se / r_se_inf
     rel = r["cs6_err"] / r["cs6"] if r["cs6"] else float("nan")
     r["cs6_images_err"] = rel * r["cs6_images"]
     r["cs6_inf_err"] = rel * r["cs6_inf"]
-    r["r_se"], r["r_se_inf"] = r_se, r_se / ratio
+    r["r_se"], r["r_se_inf"] = r_se, r_se_inf
     return r
 
 
 def scene_geometry(sc):
     """(box, h, R_SE) of a resolved scene: h the body's height above the lower wall."""
     ref = sc.get("observe", {}).get("reference", {})
-    bodies = [q for q in sc.get("particles", [])]
+    bodies = sc.get("particles", [])
     h = bodies[0]["position"][2] if bodies else float("nan")
     return sc["box_length"], h, ref.get("stokes_einstein_radius")
 

@@ -185,8 +185,6 @@ pub struct LaWork {
     pub body: Vec<u16>,
     /// Where the entry came from (particle index in the engine's arrays).
     pub src: Vec<u32>,
-    /// Local column (0..ncols) of each entry.
-    pub col: Vec<u16>,
     // Counting-sort scratch.
     cell_of: Vec<u32>,
     order: Vec<u32>,
@@ -452,7 +450,6 @@ impl LaWork {
         self.inv_m_mu.resize(n, 0.0);
         self.body.resize(n, 0);
         self.src.resize(n, 0);
-        self.col.resize(n, 0);
         for v in self.xs.iter_mut() {
             v.resize(n + SLACK, 0.0);
         }
@@ -470,7 +467,6 @@ impl LaWork {
             self.inv_m_mu[e] = im_mu;
             self.body[e] = body;
             self.src[e] = c.src;
-            self.col[e] = c.col as u16;
         }
         self.any_frozen = any_frozen;
         // The padding the vector passes may load.
@@ -483,8 +479,8 @@ impl LaWork {
 
     /// Velocities of every entry from its source.
     pub fn load_v(&mut self, v: impl Fn(u32) -> [f64; 3]) {
-        self.v.clear();
-        self.v.extend(self.src.iter().map(|&s| v(s)));
+        self.v.resize(self.src.len(), [0.0; 3]);
+        self.reload_v(0..self.src.len(), v);
     }
 
     /// Positions of every entry from its source: raw (wrapped) coordinates, as each step
@@ -1082,9 +1078,11 @@ mod tests {
         for px in 0..2 {
             w.load_v(|s| vel[s as usize % n]);
             total += la.sweep(&mut w, px, &mut []);
-            for k in 0..w.entries() {
-                if w.column_in_phase(w.col[k] as usize, px) {
-                    vel[w.src[k] as usize % n] = w.v[k];
+            for j in 0..w.ncols {
+                if w.column_in_phase(j, px) {
+                    for k in w.column_entries(j) {
+                        vel[w.src[k] as usize % n] = w.v[k];
+                    }
                 }
             }
         }
