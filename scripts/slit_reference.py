@@ -50,6 +50,10 @@ Usage:
   slit_reference.py --selftest
   slit_reference.py --box "15 6 8" --height 1.5 --eq 14    # Table IV, uniform flow
   slit_reference.py --box "15 6 8" --height 2 --eq 15      # Table IV, Poiseuille flow
+  slit_reference.py --box "15 6 8" --height 2 --eq 15 --partner "-7.5 -3 6"
+      # and a second body of the same drag at that offset and height (its array's flow at
+      # the first: the same Poisson sum with the phase exp(i k.d) and the field at z; the
+      # checks: reciprocity in (h, z), k -> 0, the free Stokeslet far from the walls)
 """
 import argparse
 import math
@@ -88,6 +92,37 @@ def a_par_one(k, h, gap):
         return 1.0 / (4 * k)  # the walls' reflection is below exp(-72)
     if k * gap < 1e-4:
         return a_par_zero(h, gap)  # the basis degenerates; the error is O((k H)^2)
+    c, lower, _ = _w1(k, h, gap)
+    wp = sum(c[j] * _basis(h, k, *lower[j])[1] for j in range(4))
+    return -wp
+
+
+def a_par_at(k, h, z, gap):
+    """mu * a_par(k) at height z of a force at h (k > 0): -w1'(z), w1 as in a_par_one."""
+    if k * abs(z - h) > 40:
+        return 0.0  # below exp(-40) of the self term
+    if k * gap < 1e-4:
+        return a_par_zero_at(h, z, gap)
+    c, lower, upper = _w1(k, h, gap)
+    side, off = (lower, 0) if z <= h else (upper, 4)
+    return -sum(c[off + j] * _basis(z, k, *side[j])[1] for j in range(4))
+
+
+def a_perp_at(k, h, z, gap):
+    """mu * a_perp(k) at height z of a force at h: sinh(k z<) sinh(k (H - z>)) / (k sinh(kH))."""
+    k = np.asarray(k, dtype=float)
+    lo, hi = min(h, z), max(h, z)
+    out = np.empty_like(k)
+    small = k * gap < 1e-8
+    out[small] = lo * (gap - hi) / gap
+    kk = k[~small]
+    num = np.exp(-kk * (hi - lo)) * (-np.expm1(-2 * kk * lo)) * (-np.expm1(-2 * kk * (gap - hi)))
+    out[~small] = num / (2 * (-np.expm1(-2 * kk * gap))) / kk
+    return out
+
+
+def _w1(k, h, gap):
+    """The coefficients of w1 on both sides of h, and the two sides' bases."""
     # lower side [0, h]: exp(k(z-h)), (z-h) exp(k(z-h)), exp(-kz), z exp(-kz)
     lower = [(h, h, 1, 0), (h, h, 1, 1), (0, 0, -1, 0), (0, 0, -1, 1)]
     # upper side [h, H]: exp(-k(z-h)), (z-h) exp(-k(z-h)), exp(k(z-H)), (z-H) exp(k(z-H))
@@ -107,15 +142,19 @@ def a_par_one(k, h, gap):
         for n in range(4):
             m[4 + n, 4 + j] = fh[n]
     rhs[6] = 1.0  # [w''] = 1
-    c = np.linalg.solve(m, rhs)
-    wp = sum(c[j] * _basis(h, k, *lower[j])[1] for j in range(4))
-    return -wp
+    return np.linalg.solve(m, rhs), lower, upper
 
 
 def a_par_zero(h, gap):
     """mu * a_par as k -> 0: the Couette response to the sheet force less the Poiseuille
     backflow of equal flux (a pressure gradient along k blocks the net flux), at z = h."""
     return h * (gap - h) / gap - 3 * h * h * (gap - h) ** 2 / gap ** 3
+
+
+def a_par_zero_at(h, z, gap):
+    """a_par_zero at height z: Couette response less the flux-cancelling Poiseuille flow."""
+    lo, hi = min(h, z), max(h, z)
+    return lo * (gap - hi) / gap - 3 * h * (gap - h) * z * (gap - z) / gap ** 3
 
 
 def a_par(k, h, gap):
@@ -146,20 +185,32 @@ def slit_self(h, gap):
     return _radial(integrand, kmax, n=4000) / (4 * math.pi)
 
 
-def image_sum(h, gap, lx, ly, window):
-    """mu * sum over the images n != 0 of the slit's G_x(n) (k = 0 mean mode included)."""
-    kmax = 1.7 * window  # exp(-(k/K)^8) < 1e-30 beyond
+def _lattice(lx, ly, window):
+    """The reciprocal lattice vectors 0 < |k| <= 1.7 K of the box's window K (exp(-(k/K)^8)
+    < 1e-30 beyond): (kx, ky, |k|), and |k|'s distinct values with the index of each k into
+    them (a_par depends on |k| only: solved once per value)."""
+    kmax = 1.7 * window
     dkx, dky = 2 * math.pi / lx, 2 * math.pi / ly
     nx, ny = int(kmax / dkx) + 1, int(kmax / dky) + 1
-    kx = dkx * np.arange(-nx, nx + 1)
-    ky = dky * np.arange(-ny, ny + 1)
-    kxg, kyg = np.meshgrid(kx, ky, indexing="ij")
+    kxg, kyg = np.meshgrid(dkx * np.arange(-nx, nx + 1), dky * np.arange(-ny, ny + 1),
+                           indexing="ij")
     kk = np.hypot(kxg, kyg)
     keep = (kk <= kmax) & (kk > 0)
     kv = kk[keep]
-    cos2 = (kxg[keep] / kv) ** 2
-    # a_par depends on |k| only: solve once per distinct |k|
     uniq, inv = np.unique(np.round(kv, 12), return_inverse=True)
+    return kxg[keep], kyg[keep], kv, uniq, inv
+
+
+def default_window(lx, ly):
+    """K for the Poisson sums: converged to 1e-7 for Table IV (K = 8 .. 24)."""
+    return 100.0 / min(lx, ly)
+
+
+def image_sum(h, gap, lx, ly, window):
+    """mu * sum over the images n != 0 of the slit's G_x(n) (k = 0 mean mode included)."""
+    kmax = 1.7 * window
+    kx, _, kv, uniq, inv = _lattice(lx, ly, window)
+    cos2 = (kx / kv) ** 2
     ap = a_par(uniq, h, gap)[inv]
     at = a_perp(kv, h, gap)
     w = np.exp(-(kv / window) ** 8)
@@ -174,10 +225,49 @@ def image_sum(h, gap, lx, ly, window):
     return lattice - integral
 
 
+def cross_sum(h, z, gap, lx, ly, dx, dy, window):
+    """mu * sum over the lattice n of the slit's G_x(n + (dx, dy)) at height z of a force at
+    h: another body's array of images (k = 0 mean mode included), by Poisson's formula with
+    the window exp(-(k/K)^8) (needed at z = h only; beyond, the terms fall as exp(-k |z - h|))."""
+    kx, ky, kv, uniq, inv = _lattice(lx, ly, window)
+    cos2 = (kx / kv) ** 2
+    if z == h:
+        ap = a_par(uniq, h, gap)[inv]
+    else:
+        ap = np.array([a_par_at(k, h, z, gap) for k in uniq])[inv]
+    at = a_perp_at(kv, h, z, gap)
+    phase = np.cos(kx * dx + ky * dy)
+    w = np.exp(-(kv / window) ** 8)
+    k0 = float(a_perp_at(np.array([0.0]), h, z, gap)[0])
+    return (np.sum((cos2 * ap + (1 - cos2) * at) * phase * w) + k0) / (lx * ly)
+
+
+def direct(h, z, gap, dx, dy, nk=3000, nth=256):
+    """mu * the slit's G_x at lateral offset (dx, dy) and height z of a force at h, z != h:
+    the inverse transform in polar wave vectors (the check of a_par_at and a_perp_at)."""
+    kmax = 45.0 / abs(z - h)
+    k = np.linspace(0.0, kmax, 2 * nk + 1)[1:]
+    th = 2 * math.pi * np.arange(nth) / nth
+    ap = np.array([a_par_at(kv, h, z, gap) for kv in k])
+    at = a_perp_at(k, h, z, gap)
+    c2 = np.cos(th) ** 2
+    phase = np.cos(np.outer(k, dx * np.cos(th) + dy * np.sin(th)))
+    inner = ((ap[:, None] * c2 + at[:, None] * (1 - c2)) * phase).mean(axis=1) * k
+    y = np.concatenate([[0.0], inner])  # k u_x(k) -> 0 at k = 0
+    dk = kmax / (2 * nk)
+    return dk / 3 * (y[0] + y[-1] + 4 * y[1:-1:2].sum() + 2 * y[2:-1:2].sum()) / (2 * math.pi)
+
+
+def partner_delta(h, z, gap, lx, ly, dx, dy):
+    """mu G_x at a body (height h) from a second body's array (offset (dx, dy), height z),
+    both of the same drag: what the second body adds to delta."""
+    return cross_sum(z, h, gap, lx, ly, dx, dy, default_window(lx, ly))
+
+
 def periodic_slit(h, gap, lx, ly, window=None):
     """(mu G_x slit alone, mu image sum): the force's own flow, both in 1 / mu units."""
     if window is None:
-        window = 100.0 / min(lx, ly)  # converged to 1e-7 for Table IV (K = 8 .. 24)
+        window = default_window(lx, ly)
     return slit_self(h, gap), image_sum(h, gap, lx, ly, window)
 
 
@@ -226,6 +316,30 @@ def selftest():
     for side in (60.0, 120.0):
         check(f"image sum * A, square box {side:g}", image_sum(2.0, 8.0, side, side, 2.0) * side ** 2,
               big, 1e-4)
+    # Another body's array (a force at h, the flow at z): reciprocal in (h, z), continuous
+    # at z = h, the k -> 0 limit, and the free Stokeslet far from both walls (less the
+    # walls' smooth midplane field, the slit's own regular part there).
+    check("a_par(h -> z) = a_par(z -> h)", a_par_at(0.7, 2.0, 6.0, 8.0), a_par_at(0.7, 6.0, 2.0, 8.0),
+          1e-12)
+    check("a_par at z = h + 1e-7", a_par_at(0.7, 2.0, 2.0 + 1e-7, 8.0), a_par_one(0.7, 2.0, 8.0), 1e-6)
+    check("a_par(k H = 1.6e-3) at z != h against its k -> 0 limit", a_par_at(2e-4, 2.0, 6.0, 8.0),
+          a_par_zero_at(2.0, 6.0, 8.0), 1e-6)
+    walls = slit_self(100.0, 200.0)
+    for (dx, dy, dz), free in (((0.0, 0.0, 4.0), 1 / (32 * math.pi)),
+                               ((3.0, 0.0, 4.0), 1.36 / (40 * math.pi)),
+                               ((0.0, 3.0, 4.0), 1 / (40 * math.pi)),
+                               ((0.0, 0.0, 0.5), 1 / (4 * math.pi))):
+        check(f"free Stokeslet at (x, y, dz) = ({dx:g}, {dy:g}, {dz:g}), H = 200: 8 pi mu r u_x",
+              (direct(100.0, 100.0 + dz, 200.0, dx, dy) - walls) / free, 1.0, 1e-4)
+    c1 = cross_sum(2.0, 2.0, 8.0, 15.0, 6.0, 7.5, 3.0, 8.0)
+    c2 = cross_sum(2.0, 2.0, 8.0, 15.0, 6.0, 7.5, 3.0, 16.0)
+    check("another array at the same height, window 8 against 16", c1, c2, 1e-6)
+    # A large square box: the array's sum is the slit's G at the offset plus the same
+    # k = 0 share as for the images.
+    near = direct(2.0, 6.0, 8.0, 3.0, 0.0)
+    share = (float(a_perp_at(np.array([0.0]), 2.0, 6.0, 8.0)[0]) - a_par_zero_at(2.0, 6.0, 8.0)) / 2
+    check("(array sum - G(offset)) * A, square box 120, z = 6 from h = 2",
+          (cross_sum(2.0, 6.0, 8.0, 120.0, 120.0, 3.0, 0.0, 8.0) - near) * 120.0 ** 2, share, 5e-3)
     return ok
 
 
@@ -237,6 +351,8 @@ def main():
     p.add_argument("--eq", type=int, default=14, choices=[14, 15])
     p.add_argument("--radius", type=float, default=0.2147, help="R_SE (fluid 7)")
     p.add_argument("--window", type=float, default=None)
+    p.add_argument("--partner", default=None,
+                   help="'dx dy z': a second body of the same drag at this offset and height")
     a = p.parse_args()
     if a.selftest:
         sys.exit(0 if selftest() else 1)
@@ -244,12 +360,18 @@ def main():
     self_part, images = periodic_slit(a.height, gap, lx, ly, a.window)
     eq = eq_term(a.eq, a.height, gap)
     k0 = a.height * (gap - a.height) / gap / (lx * ly)
-    d = self_part + images - eq
+    partner = 0.0
+    if a.partner:
+        dx, dy, z = (float(v) for v in a.partner.split())
+        partner = partner_delta(a.height, z, gap, lx, ly, dx, dy)
+    d = self_part + images + partner - eq
     # F / (mu U_inf) = 6 pi R_SE (Cs / 6): the factor on Cs at Cs / 6 = 1
     factor = 1.0 / (1.0 - 6 * math.pi * a.radius * d)
     print(f"box {lx:g} x {ly:g} x {gap:g}, h = {a.height:g}; mu G_x at the force:")
     print(f"  slit alone           {self_part:+.6f}  (Eq. {a.eq}'s term {eq:+.6f})")
     print(f"  images               {images:+.6f}  (the k = 0 mean flow alone {k0:+.6f})")
+    if a.partner:
+        print(f"  the partner's array  {partner:+.6f}  (at offset and height {a.partner})")
     print(f"  delta (all - Eq. {a.eq})  {d:+.6f}:  U_inf = U_inf(Eq. {a.eq}) - F delta / mu")
     print(f"  Cs with the images and both walls = {factor:.5f} x Cs(Eq. {a.eq}) "
           f"(R_SE = {a.radius:g}, Cs / 6 near 1)")

@@ -10,8 +10,9 @@
 # Environment: OUT (results/table4), U (walls' speed for uniform flow, 0.2; the paper's
 # 0.04 costs 25 times as long), F (body force for Poiseuille flow, 0.0225; the paper's Re
 # needs about 0.0045), TARGET (0.03), JOBS (2), ROWS ("ebc-uniform ebc-poiseuille
-# fbc-uniform fbc-poiseuille"), SEED0 (410: the rows take seeds SEED0 + 1, + 2, ...; another
-# SEED0 with another OUT makes independent runs of the same rows).
+# fbc-uniform fbc-poiseuille"; "ebc-poiseuille-pair" runs table4-poiseuille-pair.toml, two
+# particles a run), SEED0 (410: the rows take seeds SEED0 + 1, + 2, ...; another SEED0 with
+# another OUT makes independent runs of the same rows).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bash scripts/setup.sh
@@ -34,7 +35,7 @@ for tag in ${ROWS:-ebc-uniform ebc-poiseuille fbc-uniform fbc-poiseuille}; do
     case "$flow" in
         uniform) drive=(--set "walls.lower_velocity=[$u,0,0]" --set "walls.upper_velocity=[$u,0,0]"
                         --set "fluid.initial_velocity=[$u,0,0]") ;;
-        poiseuille) drive=(--set "fluid.body_force=[$f,0,0]"
+        poiseuille | poiseuille-pair) drive=(--set "fluid.body_force=[$f,0,0]"
                            --set "fluid.initial_velocity=[$(awk -v f="$f" 'BEGIN { print f * 22 / 3 }'),0,0]") ;;
         *) echo "table4.sh: unknown row $tag" >&2; exit 2 ;;
     esac

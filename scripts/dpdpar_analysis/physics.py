@@ -44,6 +44,14 @@ def hasimoto_u_inf(u, f, mu, box, coefficient):
     return u + coefficient * f / (6 * PI * mu * box)
 
 
+def wall_poiseuille_u_inf(f, mu, r_se, h, gap, nf):
+    """Eq. 15: U_inf = u(h) + (0.6526 F / (6 pi mu h)) (1 - 0.1703 s - 0.3731 s^2 + 0.3708 s^3),
+    s = R_SE / h, with the parabola u(h) = n f h (H - h) / (2 mu) (src/observe/stokes.rs)."""
+    s = r_se / h
+    series = 1.0 - 0.1703 * s - 0.3731 * s * s + 0.3708 * s ** 3
+    return nf * h * (gap - h) / (2 * mu) + 0.6526 * f / (6 * PI * mu * h) * series
+
+
 def hasimoto_u(u_inf, f, mu, box, coefficient):
     """U = U_inf - c F / (6 pi mu L): Eq. 10 solved for the streaming velocity."""
     return u_inf - coefficient * f / (6 * PI * mu * box)

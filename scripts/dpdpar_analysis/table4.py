@@ -14,45 +14,55 @@ and U_inf from Eq. 14 or 15):
   0.039 +- 0.012, below Yeh and Hummer's 2.837297 kBT / (6 pi mu) = 0.092 (J. Phys. Chem. B
   108, 15873 (2004)), whose R_inf (0.2024) would raise Cs by 6 % instead of 2.5 %.
 `--from-csv data/table4.csv` recomputes the table from stored rows (the latest file of each
-run) with the geometry of the shipped scenes."""
+run) with the geometry of the shipped scenes.
+
+A run of inputs/walls/table4-poiseuille-pair.toml (variant "pair": two particles, each at
+h = 2 from its nearer wall, half a box apart) gives F as the mean of the two drags, Cs by
+Eq. 15 as for one particle, and "images" then also holds the other particle's array
+(slit_reference.py --partner)."""
 import csv
 import math
 import os
 import sys
 import tomllib
 
-from . import h5run
+from . import h5run, physics
 from .text import csv_line
 
 PAPER = {("fbc", "uniform"): 0.892, ("fbc", "poiseuille"): 0.902,
          ("ebc", "uniform"): 1.009, ("ebc", "poiseuille"): 0.971}
 COLUMNS = ["file", "boundary", "flow", "seed", "status", "sampled_t", "wall_s",
-           "drag", "drag_err", "u_inf", "u_inf_err", "re", "cs6", "cs6_err", "paper"]
+           "drag", "drag_err", "u_inf", "u_inf_err", "re", "cs6", "cs6_err", "paper", "variant"]
 # Fluid 7's R_SE from D_inf = 0.15434 +- 0.00078 (the 1/L fit to
 # data/fluid7-diffusion-box-size.csv; chi2 0.24 for 1 dof) with mu = 1.641.
 R_SE_INF = 0.20947
 SCENES = {"uniform": "inputs/walls/table4-uniform.toml",
           "poiseuille": "inputs/walls/table4-poiseuille.toml"}
+PAIR_SCENE = "inputs/walls/table4-poiseuille-pair.toml"
 
 
 _DELTA = {}
 
 
-def image_delta(flow, box, h):
-    """mu delta: the periodic slit's G_x at the body less the term Eq. 14 or 15 holds."""
-    key = (flow, tuple(box), h)
+def image_delta(flow, box, h, partner=None):
+    """mu delta: the periodic slit's G_x at the body less the term Eq. 14 or 15 holds;
+    `partner` (dx, dy, z): a second body of the same drag, whose array adds its flow."""
+    key = (flow, tuple(box), h, partner)
     if key not in _DELTA:
         sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
         import slit_reference as slit
         lx, ly, gap = box
         own, images = slit.periodic_slit(h, gap, lx, ly)
-        _DELTA[key] = own + images - slit.eq_term(14 if flow == "uniform" else 15, h, gap)
+        d = own + images - slit.eq_term(14 if flow == "uniform" else 15, h, gap)
+        if partner:
+            d += slit.partner_delta(h, partner[2], gap, lx, ly, partner[0], partner[1])
+        _DELTA[key] = d
     return _DELTA[key]
 
 
-def corrected(r, box, h, r_se, r_se_inf=R_SE_INF):
+def corrected(r, box, h, r_se, partner=None, r_se_inf=R_SE_INF):
     """Adds cs6_images and cs6_inf (with their errors, the same relative error) to row r."""
-    d = image_delta(r["flow"], box, h)
+    d = image_delta(r["flow"], box, h, partner)
     factor = 1.0 / (1.0 - 6 * math.pi * r_se * r["cs6"] * d)
     r["cs6_images"] = r["cs6"] * factor
     r["cs6_inf"] = r["cs6_images"] * r_se / r_se_inf
@@ -64,11 +74,46 @@ def corrected(r, box, h, r_se, r_se_inf=R_SE_INF):
 
 
 def scene_geometry(sc):
-    """(box, h, R_SE) of a resolved scene: h the body's height above the lower wall."""
+    """(box, h, R_SE, partner) of a resolved scene: h the body's height above the lower
+    wall; partner (dx, dy, z) of a second particle, or None."""
     ref = sc.get("observe", {}).get("reference", {})
     bodies = sc.get("particles", [])
     h = bodies[0]["position"][2] if bodies else float("nan")
-    return sc["box_length"], h, ref.get("stokes_einstein_radius")
+    return sc["box_length"], h, ref.get("stokes_einstein_radius"), partner_of(bodies)
+
+
+def partner_of(particles):
+    """(dx, dy, z) of the second of two placed particles relative to the first, or None."""
+    if len(particles) != 2:
+        return None
+    (x0, y0, _), (x1, y1, z1) = (p["position"] for p in particles)
+    return (x1 - x0, y1 - y0, z1)
+
+
+def pair_cs(sc, f, f_err):
+    """(u_inf, Cs, Cs error, Re) of one particle of a pair run by Eq. 15 (as the engine
+    gives them for one particle, src/observe/stokes.rs), F the mean of the two drags;
+    the errors of F, mu and R_SE propagated by central differences, taken as independent."""
+    ref = sc["observe"]["reference"]
+    h, gap = ref["height"], sc["box_length"][2]
+    nf = sc["density"] * sc["species"][0]["body_force"][0]
+    rho = sc["density"] * sc["species"][0]["mass"]
+
+    def numbers(f, mu, r_se):
+        u_inf = physics.wall_poiseuille_u_inf(f, mu, r_se, h, gap, nf)
+        return (u_inf, physics.drag_coefficient(f, mu, r_se, u_inf),
+                physics.reynolds(u_inf, rho, r_se, mu))
+
+    x = [f, ref["viscosity"], ref["stokes_einstein_radius"]]
+    sig = [f_err, ref.get("viscosity_err", 0.0), ref.get("stokes_einstein_radius_err", 0.0)]
+    u_inf, cs, re = numbers(*x)
+    var = 0.0
+    for k in range(3):
+        up, down = list(x), list(x)
+        up[k] += sig[k]
+        down[k] -= sig[k]
+        var += ((numbers(*up)[1] - numbers(*down)[1]) / 2) ** 2
+    return u_inf, cs, math.sqrt(var), re
 
 
 def row(path):
@@ -82,27 +127,36 @@ def row(path):
         if flow is None:
             raise SystemExit(f"{path}: not a Table IV run (reference.correction = {correction!r})")
         boundary = sc["walls"]["boundary"]
-        cs, f, u = r.result("cs"), r.result("drag_x"), r.result("u_inf")
-        box, h, r_se = scene_geometry(sc)
-        return corrected({
-            "file": os.path.basename(path), "boundary": boundary, "flow": flow,
-            "seed": sc["run"]["seed"], "status": r.attrs.get("status", ""),
-            "sampled_t": sampled(r, sc), "wall_s": cs.wall_seconds,
-            "drag": f.value, "drag_err": f.stderr, "u_inf": u.value, "u_inf_err": u.stderr,
-            "re": r.result("reynolds").value, "cs6": cs.value / 6, "cs6_err": cs.stderr / 6,
-            "paper": PAPER[(boundary, flow)],
-        }, box, h, r_se)
+        box, h, r_se, partner = scene_geometry(sc)
+        f = r.result("drag_x")
+        row = {"file": os.path.basename(path), "boundary": boundary, "flow": flow,
+               "seed": sc["run"]["seed"], "status": r.attrs.get("status", ""),
+               "sampled_t": sampled(r, sc), "wall_s": f.wall_seconds,
+               "paper": PAPER[(boundary, flow)], "variant": ""}
+        if partner:
+            if flow != "poiseuille":
+                raise SystemExit(f"{path}: a pair run is for Poiseuille flow (Eq. 15)")
+            # drag_x is the sum over both particles; their mean is one particle's drag.
+            fm, fe = f.value / 2, f.stderr / 2
+            u_inf, cs, cs_err, re = pair_cs(sc, fm, fe)
+            row.update(drag=fm, drag_err=fe, u_inf=u_inf, u_inf_err=float("nan"), re=re,
+                       cs6=cs / 6, cs6_err=cs_err / 6, variant="pair")
+        else:
+            cs, u = r.result("cs"), r.result("u_inf")
+            row.update(drag=f.value, drag_err=f.stderr, u_inf=u.value, u_inf_err=u.stderr,
+                       re=r.result("reynolds").value, cs6=cs.value / 6, cs6_err=cs.stderr / 6)
+        return corrected(row, box, h, r_se, partner)
 
 
 def rows_from_csv(path):
     """The latest file (most sampled time) of each run (boundary, flow, seed, variant) in a
     CSV of `--csv`, with the shipped scenes' geometry."""
     geometry = {}
-    for flow, scene in SCENES.items():
+    for key, scene in list(SCENES.items()) + [(("poiseuille", "pair"), PAIR_SCENE)]:
         with open(scene, "rb") as f:
             t = tomllib.load(f)
-        geometry[flow] = (t["box"]["length"], t["particles"][0]["position"][2],
-                          t["reference"]["stokes_einstein_radius"])
+        geometry[key] = (t["box"]["length"], t["particles"][0]["position"][2],
+                         t["reference"]["stokes_einstein_radius"], partner_of(t["particles"]))
     latest = {}
     with open(path) as f:
         for c in csv.DictReader(f):
@@ -116,7 +170,7 @@ def rows_from_csv(path):
                   "cs6_err", "paper"):
             r[k] = float(c[k])
         r["variant"] = variant
-        rows.append(corrected(r, *geometry[flow]))
+        rows.append(corrected(r, *geometry[(flow, variant) if variant == "pair" else flow]))
     return rows
 
 
@@ -168,6 +222,16 @@ def report(a):
         print(f"| {b.upper()} | {flow} | {variant} | {n} | {re:.3f} | {m:.3f} +- {e:.3f} | "
               f"{images[k][0]:.3f} +- {images[k][1]:.3f} | {inf[k][0]:.3f} +- {inf[k][1]:.3f} | "
               f"{PAPER[(b, flow)]} | {t:.0f} | {wall:.0f} |")
+    # One particle at the default controllers and pairs: the same Cs once both corrections
+    # hold, so their error-weighted mean is the row's best value.
+    paired = {(r["boundary"], r["flow"]) for r in rows if r.get("variant") == "pair"}
+    both = [dict(r, variant="one and pairs") for r in rows
+            if r.get("variant", "") in ("", "defaults", "pair")
+            and (r["boundary"], r["flow"]) in paired]
+    if both:
+        for (b, flow, _), (m, e, wall, t, n, re) in sorted(combine(both, "cs6_inf").items()):
+            print(f"\n{b.upper()} {flow}, single particles and pairs ({n} runs, {t:.0f} time "
+                  f"units sampled, {wall:.0f} core-s): Cs/6 + images + R_SE,inf = {m:.3f} +- {e:.3f}")
     if a.csv:
         new = not os.path.exists(a.csv) or os.path.getsize(a.csv) == 0
         with open(a.csv, "a") as f:
