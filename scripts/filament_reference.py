@@ -523,8 +523,8 @@ def relax(model, B, tol=1e-6, step_tol=1e-4, dt_max_factor=0.1, tmax_factor=200.
         vabs = np.linalg.norm(vc)
         res = np.linalg.norm(wdef, axis=1).max() / vabs
         rot = np.linalg.norm(omega) * 0.5 * L / vabs
-        if steps % 20 == 0:
-            history.append((t, *amplitudes(x, L), res))
+        if not history or history[-1][0] != t:  # every accepted step (a few hundred)
+            history.append((t, *amplitudes(x, L), res, float(vc @ E_FORCE)))
         if res < tol and rot < tol:
             hold += 1
             if hold >= 3:
@@ -588,7 +588,8 @@ def relax(model, B, tol=1e-6, step_tol=1e-4, dt_max_factor=0.1, tmax_factor=200.
                 tau_b=tau_b, tau_sed=tau_sed, dt_max=dt_max, dt_last=dt,
                 late_A_range=(float(late[:, 1:3].min()), float(late[:, 1:3].max()))
                 if len(late) else (float("nan"),) * 2,
-                x=x - x.mean(axis=0), wall=time.time() - wall0)
+                x=x - x.mean(axis=0), wall=time.time() - wall0,
+                history=hist)
 
 
 # ---- self tests ------------------------------------------------------------------------
@@ -765,6 +766,9 @@ def main(argv=None):
     p.add_argument("--csv", help="write the sweep table here")
     p.add_argument("--shapes", help="write the final bead coordinates here (B, bead, x, y, z)")
     p.add_argument("--plot", help="PNG of A/L, gamma/gamma_stiff and shapes (needs matplotlib)")
+    p.add_argument("--history", help="write the approach from the straight start here (B, t, "
+                   "A_end1_over_L, A_end2_over_L, gamma_over_gamma_stiff): what a run that "
+                   "starts straight averages over its sampling window")
     p.add_argument("--selftest", action="store_true")
     p.add_argument("--dpd-a", type=float, default=25.0,
                    help="DPD repulsion a (1 - r) between bonded neighbours (default 25, 0: off)")
@@ -843,6 +847,13 @@ def main(argv=None):
                 fh.write(f"{r['B']:.6g},{r['f']:.8g},{r['A1']:.8g},{r['A2']:.8g},"
                          f"{r['ratio']:.8g},{r['v_mean']:.8g},{r['shape']},{r['steady']},"
                          f"{r['t']:.6g},{r['wall']:.3f}\n")
+    if args.history:
+        with open(args.history, "w") as fh:
+            fh.write("B,t,A_end1_over_L,A_end2_over_L,gamma_over_gamma_stiff\n")
+            for r in rows:
+                for t, a1, a2, _, v in r["history"]:
+                    fh.write(f"{r['B']:.6g},{t:.6g},{a1:.6g},{a2:.6g},"
+                             f"{r['f'] * len(r['x']) / v / r['gamma_stiff']:.6g}\n")
     if args.shapes:
         with open(args.shapes, "w") as fh:
             fh.write("B,bead,x,y,z\n")

@@ -98,12 +98,17 @@ short "fig2.sh Table III errors" bash -c '
     env OUT="$d/t3-archive" MERGE=data/fig2-v7d.csv NO_PLOTS=1 bash scripts/fig2.sh > /dev/null
     grep -q "^| < 0.01 | 6 | " "$d/t3-archive/table3.md"
 ' _ "$scripts_dir"
-# Table IV's pipeline: four 2000-step runs and the table.
+# Table IV's pipeline: four 2000-step runs and the table, then a pair run.
 short "table4.sh --quick" bash -c '
     set -e
     env OUT="$1/table4" bash scripts/table4.sh --quick > "$1/table4.txt"
     [ "$(grep -c "^| [EF]BC |" "$1/table4.txt")" = 4 ]
     [ "$(wc -l < "$1/table4/table4.csv")" = 5 ]
+    # The two-particle Poiseuille scene beside the one-particle row it joins.
+    env OUT="$1/table4" ROWS="ebc-poiseuille ebc-poiseuille-pair" bash scripts/table4.sh --quick \
+        > "$1/table4-pair.txt"
+    grep -q "^| EBC | poiseuille | pair | 1 |" "$1/table4-pair.txt"
+    grep -q "^EBC poiseuille, single particles and pairs (2 runs" "$1/table4-pair.txt"
 ' _ "$scripts_dir"
 # Tables V-VIII's pipeline on a subset: 2000-step rows, the tables, both box-size fits and
 # the orientation average.
@@ -124,8 +129,56 @@ short "filament.sh --quick" bash -c '
     env OUT="$1/filament" NO_PLOTS=1 ROWS="kT1-stiff kT1-B50" \
         bash scripts/filament.sh --quick > "$1/filament.txt"
     grep -Eq "^## kBT = 1 \(gamma_stiff = [0-9.]+ \+- " "$1/filament.txt"
-    grep -Eq "^\| 50 \| [0-9.]+ \+- [0-9.]+ \| [0-9.]+ \+- [0-9.]+ \| 0.097 \| " "$1/filament.txt"
+    grep -Eq "^\| 50 \| [0-9.]+ \+- [0-9.]+ \| [0-9.]+ \+- [0-9.]+ \| (nan|[0-9.]+) \| 0.097 \| " \
+        "$1/filament.txt"
     [ "$(wc -l < "$1/filament/filament.csv")" = 3 ]
+' _ "$scripts_dir"
+# The filaments' mean shapes: each run segment's snapshots once, across files and through
+# the stored sums after a file is gone (synthetic files of three beads); the RPY transient's
+# window means.
+short "analysis filament: mean shapes over segments" bash -c '
+    set -e
+    . scripts/pyenv.sh
+    "$PY" - "$1" <<"PYEOF"
+import os, sys
+import h5py, numpy as np
+sys.path.insert(0, "scripts")
+from dpdpar_analysis import filament
+d = os.path.join(sys.argv[1], "shapes")
+os.makedirs(d, exist_ok=True)
+def write(name, times, bump):
+    with h5py.File(os.path.join(d, name), "w") as f:
+        n = len(times)
+        base = np.array([[0.0, 0.0, 0.0], [0.0, 0.45, 0.0], [0.0, 0.9, 0.0]])
+        pos = np.stack([base + [[0, 0, 0], [bump, 0, 0], [0, 0, 0]]] * n) + 1.0
+        f["particles/all/position/time"] = np.array(times, dtype=float)
+        f["particles/all/position/value"] = pos
+        f["particles/all/image/value"] = np.zeros((n, 3, 3), dtype=np.int32)
+        f["particles/all/id/value"] = np.tile(np.array([2, 0, 1], dtype=np.int32), (n, 1))
+        f["particles/all/box/edges/value"] = np.full((n, 3), 10.0)
+        f["connectivity/filament_bonds"] = np.array([[0, 1], [1, 2]], dtype=np.int32)
+# ids 2, 0, 1 at rows 0, 1, 2: bead 0 (id 0) is the row that bulges by `bump`
+write("t-1.h5", [100, 210, 220, 230], 0.3)   # 100 is before the settling time
+write("t-2.h5", [240, 250.123456789], 0.6)  # a time that no short format keeps
+write("t-3.h5", [250.123456789], 9.0)        # a restart in 0 steps: a snapshot seen again
+csv = os.path.join(d, "shapes.csv")
+seg = filament.shape_segments(d, csv)["t"]
+shape = filament.merged_shape(seg)
+assert [s[2] for s in seg] == [3, 2], seg
+assert shape[2] == 5 and abs(shape[0][0] - (2 * 0.3 * 3 + 2 * 0.6 * 2) / 3 / 5) < 1e-12, shape
+os.remove(os.path.join(d, "t-1.h5"))
+again = filament.merged_shape(filament.shape_segments(d, csv)["t"])
+assert again[2] == 5 and np.allclose(again[0], shape[0]) and np.allclose(again[1], shape[1])
+assert [s[2] for s in filament.shape_segments(d, csv)["t"]] == [3, 2]  # stored once each
+print("mean shapes: 5 snapshots in 2 segments, kept after a file is gone")
+# The RPY transient over the window of a run: A/L by time, the friction by the mean velocity,
+# the steady values past the end of the transient.
+tr = (np.array([0.0, 100.0, 200.0]), np.array([0.0, 0.1, 0.2]), np.array([1.0, 0.5, 0.5]))
+a, ratio = filament.window_mean(tr, 0.0, 200.0)
+assert abs(a - 0.1) < 1e-9 and abs(ratio - 1 / 1.75) < 1e-6, (a, ratio)
+assert np.allclose(filament.window_mean(tr, 200.0, 400.0), (0.2, 0.5), rtol=1e-12)
+print("transient window means: ok")
+PYEOF
 ' _ "$scripts_dir"
 # The filament's deterministic reference (RPY bead-spring model): its own checks (RPY
 # positive definite, forces against the energy, Newton's third law, the rigid limits; the

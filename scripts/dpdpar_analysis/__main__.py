@@ -110,6 +110,10 @@ def main(argv=None):
     s.add_argument("--stiff-csv", default=None, metavar="CSV",
                    help="an earlier <csv>-stiff.csv: its gamma_stiff rows stand in for stiff "
                         "runs that OUT does not hold")
+    s.add_argument("--shape-csv", default=None, metavar="CSV",
+                   help="the snapshot sums of every run segment seen so far: read, merged with "
+                        "OUT's files (each segment once) and written back, so a run's mean "
+                        "shape keeps the snapshots of files that are gone")
     s.add_argument("--plots", action="store_true")
     s.set_defaults(run=filament.tabulate)
 

@@ -21,8 +21,9 @@ from .h5run import Run, latest_runs
 B_VALUES = [10, 20, 50, 100, 200, 500, 1000, 2000, 4000, 10000]
 TEMPERATURES = [1.0, 0.1]
 # Time to sample per run, in time units, and to settle first (the bending relaxation of the
-# 31-bead chain is of order a hundred time units in fluid 5).
-SAMPLE_T = 2000.0
+# 31-bead chain is of order a hundred time units in fluid 5). At kBT = 1, 1000 time units
+# give A/L to about 0.01 (B = 500: +- 0.007 in 2000).
+SAMPLE_T = {1.0: 1000.0, 0.1: 2000.0}
 SETTLE_T = 200.0
 DT = 0.00125
 # The stiff chain's solvent body force (inputs/filament/stiff.toml: 0.01, N f = 60) and the
@@ -37,6 +38,11 @@ STIFF_FORCES = [0.02, 0.04, 0.08, 0.16]
 STIFF_MIN_T = 200.0
 # The RPY curves (kBT, label, CSV), with fluid 5's mu and R_SE at each kBT; "box" is the
 # scene's periodic 10 x 20 x 10 box (filament_reference.py --box "20 10 10").
+# The box RPY chain's approach from the straight start (filament_reference.py --box "20 10
+# 10" --history): a run that starts straight and samples from SETTLE_T averages this
+# transient, which at B <= 100 lasts thousands of time units (tau_b = 367 at kBT = 1).
+TRANSIENTS = {1.0: "data/filament-rpy-box-transient.csv",
+              0.1: "data/filament-rpy-box-transient-kT0.1.csv"}
 REFERENCES = [
     (1.0, "isolated", "data/filament-rpy-reference.csv"),
     (1.0, "box", "data/filament-rpy-box-reference.csv"),
@@ -53,20 +59,26 @@ def stiff_tag(kt, force):
     return f"kT{kt:g}-stiff-f{force:g}"
 
 
+def row_matches(t, spec):
+    """A ROWS entry: a prefix of the tag, or the whole tag when it ends in '$'."""
+    return t == spec[:-1] if spec.endswith("$") else t.startswith(spec)
+
+
 def plan(args):
     quick = args.quick
     for kt in TEMPERATURES:
-        rows = [(tag(kt), "inputs/filament/stiff.toml", [], SAMPLE_T)]
+        sample = SAMPLE_T[kt]
+        rows = [(tag(kt), "inputs/filament/stiff.toml", [], sample)]
         rows += [(tag(kt, b), "inputs/filament/filament.toml", [f"filaments[0].B={b}"],
-                  SAMPLE_T) for b in B_VALUES]
+                  sample) for b in B_VALUES]
         # initial velocity: the scene's 0.03 scaled with the force; no spaces in a value
         # (rows.sh splits the values at them)
         rows += [(stiff_tag(kt, bf), "inputs/filament/stiff.toml",
                   [f"fluid.body_force=[{bf},0,0]",
                    f"fluid.initial_velocity=[{0.03 * bf / STIFF_BASE:g},0,0]"],
-                  max(STIFF_MIN_T, SAMPLE_T * (0.02 / bf) ** 2)) for bf in STIFF_FORCES]
+                  max(STIFF_MIN_T, sample * (0.02 / bf) ** 2)) for bf in STIFF_FORCES]
         for t, scene, extra, sample_t in rows:
-            if args.rows and not any(t.startswith(r) for r in args.rows.split()):
+            if args.rows and not any(row_matches(t, r) for r in args.rows.split()):
                 continue
             settle = 500 if quick else int(SETTLE_T / DT)
             steps = settle + (1500 if quick else int(sample_t / DT))
@@ -90,8 +102,6 @@ def read(path):
                       "bond_length", "end_to_end", "bond_angle_cos"):
                 e = r.result(k)
                 out[k] = (e.value, e.stderr)
-            out["mean_shape"] = mean_shape(path)
-            out["shape"] = shape_name(out["mean_shape"])
         else:
             # gamma_stiff = N f / U: the balance over the streaming velocity.
             u = r.result("streaming_velocity")
@@ -123,6 +133,14 @@ def stored_stiff(path):
 def tabulate(args):
     import filament_reference as ref_model
     rows = {t: read(p) for t, p in latest_runs(args.out).items()}
+    segments = shape_segments(args.out, args.shape_csv)
+    for t, r in rows.items():
+        if "friction" in r:
+            r["mean_shape"] = merged_shape(segments.get(t, []))
+            r["untilted_al"] = math.nan
+            if r["mean_shape"]:
+                r["mean_shape"], r["untilted_al"] = untilted(r["mean_shape"])
+            r["shape"] = shape_name(r["mean_shape"])
     if args.stiff_csv:
         for t, r in stored_stiff(args.stiff_csv).items():
             if "gamma_stiff" not in rows.get(t, {}):
@@ -137,6 +155,7 @@ def tabulate(args):
         table = read_reference(path)
         if table:
             refs.setdefault(kt, []).append((label, table))
+    transients = {kt: read_transient(p) for kt, p in TRANSIENTS.items()}
     out_rows = []
     stiff_rows = []
     print("# Figs. 8 and 9: the elastic filament in fluid 5\n")
@@ -159,10 +178,11 @@ def tabulate(args):
                 print(f"| {force:.1f} | {g:.0f} +- {e:.0f} | {r['u'][0]:.5f} +- {r['u'][1]:.5f} | "
                       f"{r['sampled_t']:.0f} | {r['wall_s']:.0f} s |")
             print()
-        print(f"| B | A/L end 1 | A/L end 2 |{ref_head('A/L')} shape |{ref_head('shape')} "
+        print(f"| B | A/L end 1 | A/L end 2 | A/L mean shape, untilted |{ref_head('A/L')} "
+              f"A/L RPY box, same window | shape (snapshots) |{ref_head('shape')} "
               f"gamma / gamma_stiff | gamma / gamma_stiff(N_f f) |{ref_head('ratio')} "
-              "bond length | sampled t | wall |")
-        print("|---" * (9 + 3 * len(labels)) + "|")
+              "ratio RPY box, same window | bond length | sampled t | wall |")
+        print("|---" * (12 + 3 * len(labels)) + "|")
         for b in B_VALUES:
             r = rows.get(tag(kt, b))
 
@@ -175,9 +195,16 @@ def tabulate(args):
                                for _, t in refs.get(kt, []))
             if r is None or "friction" not in r:
                 what = r["status"] if r else "not run"
-                print(f"| {b} | {what} | |{num('A_end1_over_L')} |{word('shape')} | |"
-                      f"{num('gamma_over_gamma_stiff')} | | |")
+                print(f"| {b} | {what} | | |{num('A_end1_over_L')} | |{word('shape')} | |"
+                      f"{num('gamma_over_gamma_stiff')} | | | |")
                 continue
+            tr = transients.get(kt, {}).get(float(b))
+            if tr is not None:
+                win_a, win_ratio = window_mean(tr, SETTLE_T, SETTLE_T + r["sampled_t"])
+                win_text = (f" {win_a:.3f} |", f" {win_ratio:.3f} |")
+            else:
+                win_a, win_ratio = math.nan, math.nan
+                win_text = (" - |", " - |")
             g = r["friction"]
             v = r["filament_velocity"]
             if stiff:
@@ -203,21 +230,25 @@ def tabulate(args):
                 same_e = same * math.hypot(g[1] / g[0], at[1] / at[0])
                 same_text = f"{same:.3f} +- {same_e:.3f}"
             a1, a2 = r["amplitude_end1"], r["amplitude_end2"]
-            print(f"| {b} | {a1[0]:.3f} +- {a1[1]:.3f} | {a2[0]:.3f} +- {a2[1]:.3f} |"
-                  f"{num('A_end1_over_L')} {r['shape']} |{word('shape')} {friction} | "
-                  f"{same_text} |"
-                  f"{num('gamma_over_gamma_stiff')} "
+            snaps = r["mean_shape"][2] if r["mean_shape"] else 0
+            print(f"| {b} | {a1[0]:.3f} +- {a1[1]:.3f} | {a2[0]:.3f} +- {a2[1]:.3f} | "
+                  f"{r['untilted_al']:.3f} |"
+                  f"{num('A_end1_over_L')}{win_text[0]} {r['shape']} ({snaps}) |{word('shape')} "
+                  f"{friction} | {same_text} |"
+                  f"{num('gamma_over_gamma_stiff')}{win_text[1]} "
                   f"{r['bond_length'][0]:.4f} | {r['sampled_t']:.0f} | {r['wall_s']:.0f} s |")
             out_rows.append([kt, b, a1[0], a1[1], a2[0], a2[1], ratio, ratio_e,
                              r["bond_length"][0], r["sampled_t"], r["wall_s"], r["status"],
-                             same, same_e])
+                             same, same_e, win_a, win_ratio, r["untilted_al"]])
         print()
     if args.csv:
         with open(args.csv, "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(["kT", "B", "A_end1_over_L", "err1", "A_end2_over_L", "err2",
                         "gamma_over_gamma_stiff", "err", "bond_length", "sampled_t", "wall_s",
-                        "status", "gamma_over_gamma_stiff_same_force", "err_same_force"])
+                        "status", "gamma_over_gamma_stiff_same_force", "err_same_force",
+                        "A_rpy_box_same_window", "ratio_rpy_box_same_window",
+                        "A_mean_shape_untilted"])
             w.writerows(out_rows)
         # gamma_stiff against the force beside it: <csv stem>-stiff.csv
         with open(os.path.splitext(args.csv)[0] + "-stiff.csv", "w", newline="") as f:
@@ -230,11 +261,12 @@ def tabulate(args):
         shape_plot(rows, args.out)
 
 
-def mean_shape(path):
-    """The chain's mean shape over the snapshots after SETTLE_T: bead positions (unwrapped
-    by their images) less the chain's centroid, in (along the force x, along the chain y);
-    None without snapshots. A snapshot's shape is what the thermal chain looks like at that
-    instant; the mean is its steady shape."""
+def snapshot_sums(path):
+    """One run segment's snapshots after SETTLE_T: (t_first, t_last, n, sum along the force,
+    sum along the chain), the sums over the snapshots of each bead's position (unwrapped by
+    its images) less the chain's centroid; None without snapshots. A snapshot's shape is what
+    the thermal chain looks like at that instant; their mean is its steady shape."""
+    import numpy as np
     with Run(path) as r:
         f = r.f
         if "particles/all/position" not in f or "connectivity/filament_bonds" not in f:
@@ -245,17 +277,91 @@ def mean_shape(path):
         if not keep:
             return None
         beads = sorted(set(f["connectivity/filament_bonds"][:].ravel().tolist()))
-        acc = None
+        acc = np.zeros((len(beads), 3))
         for i in keep:
             ids = f["particles/all/id/value"][i]
             where = {int(k): n for n, k in enumerate(ids)}
             rows = [where[b] for b in beads]
             pos = f["particles/all/position/value"][i][rows] + f[
                 "particles/all/image/value"][i][rows] * box
-            pos = pos - pos.mean(axis=0)
-            acc = pos if acc is None else acc + pos
-        acc = acc / len(keep)
-        return acc[:, 0], acc[:, 1], len(keep)
+            acc += pos - pos.mean(axis=0)
+        return (float(t[keep[0]]), float(t[keep[-1]]), len(keep), acc[:, 0], acc[:, 1])
+
+
+SHAPE_COLUMNS = ["tag", "t_first", "t_last", "snapshots", "bead", "sum_along_force",
+                 "sum_along_chain"]
+
+
+def shape_segments(out, csv_path=None):
+    """{tag: [segment]} from every numbered file in OUT and, with csv_path, the segments
+    stored there (then written back with OUT's added). A segment whose snapshot times lie
+    within another's is the same snapshots seen again (a continuation that restarted at the
+    final step): it is dropped. A continuation's first snapshot, at its restart step, may
+    repeat its predecessor's last: one snapshot in a run's hundreds counts twice. The CSV
+    belongs to one set of runs: a tag run afresh needs a fresh CSV."""
+    import numpy as np
+    seen = {}
+    if csv_path and os.path.exists(csv_path):
+        with open(csv_path) as f:
+            parts = {}
+            for c in csv.DictReader(f):
+                key = (c["tag"], float(c["t_first"]), float(c["t_last"]), int(c["snapshots"]))
+                parts.setdefault(key, []).append(
+                    (int(c["bead"]), float(c["sum_along_force"]), float(c["sum_along_chain"])))
+        for (t, a, b, n), beads in parts.items():
+            beads.sort()
+            seen.setdefault(t, []).append((a, b, n, np.array([q[1] for q in beads]),
+                                           np.array([q[2] for q in beads])))
+    for name in sorted(os.listdir(out)):
+        stem, _, n = name[:-3].rpartition("-")
+        if not name.endswith(".h5") or name.endswith(".checkpoint.h5") or not n.isdigit():
+            continue
+        s = snapshot_sums(os.path.join(out, name))
+        if s is not None:
+            seen.setdefault(stem, []).append(s)
+    merged = {}
+    for t, segs in seen.items():
+        # the longest first; keep a segment unless its times lie within a kept one's
+        kept = []
+        for s in sorted(segs, key=lambda s: (-s[2], s[0] - s[1], s[0])):
+            if not any(k[0] - 1e-6 <= s[0] and s[1] <= k[1] + 1e-6 for k in kept):
+                kept.append(s)
+        merged[t] = sorted(kept, key=lambda s: s[0])
+    if csv_path:
+        with open(csv_path, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(SHAPE_COLUMNS)
+            for t in sorted(merged):
+                for a, b, n, sf, sc in merged[t]:
+                    for k in range(len(sf)):
+                        w.writerow([t, repr(float(a)), repr(float(b)), n, k, repr(float(sf[k])),
+                                    repr(float(sc[k]))])
+    return merged
+
+
+def merged_shape(segments):
+    """(mean along the force, mean along the chain, snapshots) over the segments, or None."""
+    n = sum(s[2] for s in segments)
+    if not n:
+        return None
+    return (sum(s[3] for s in segments) / n, sum(s[4] for s in segments) / n, n)
+
+
+
+
+def untilted(sh):
+    """A mean shape turned in its (force, chain) plane so that its end-to-end line is normal
+    to the force, and its A/L then (the same from both ends). A nearly straight chain keeps
+    the tilt it had when a run started for longer than the run (its rotational time is some
+    10^4 time units at kBT = 1), and a tilt alone gives one end's A/L the sine of its angle."""
+    import numpy as np
+    import filament_reference as ref_model
+    p, c = sh[0], sh[1]
+    angle = math.atan2(p[-1] - p[0], c[-1] - c[0])
+    cs, sn = math.cos(angle), math.sin(angle)
+    p2, c2 = cs * p - sn * c, sn * p + cs * c
+    length = ref_model.DELTA_L_PAPER * (len(p) - 1)
+    return (p2, c2, sh[2]), float((np.max(p2) - p2[0]) / length)
 
 
 def shape_name(sh):
@@ -328,6 +434,31 @@ def stiff_at(curve, force):
     return curve[-1][1], curve[-1][2]
 
 
+def read_transient(path):
+    """B -> (t, A/L, gamma/gamma_stiff) arrays of a --history CSV; empty when missing."""
+    import numpy as np
+    out = {}
+    if os.path.exists(path):
+        with open(path) as f:
+            for r in csv.DictReader(f):
+                out.setdefault(float(r["B"]), []).append(
+                    (float(r["t"]), max(float(r["A_end1_over_L"]), float(r["A_end2_over_L"])),
+                     float(r["gamma_over_gamma_stiff"])))
+    return {b: tuple(np.array(c) for c in zip(*rows)) for b, rows in out.items()}
+
+
+def window_mean(tr, lo, hi):
+    """(A/L, gamma/gamma_stiff) of a transient averaged over the times [lo, hi] as a run
+    averages them: A/L by time, the friction from the mean velocity (1 / <1 / ratio>); past
+    the transient's end the steady values hold."""
+    import numpy as np
+    t, a, ratio = tr
+    grid = np.linspace(lo, hi, 2001)
+    aa = np.interp(grid, t, a)
+    inv = np.interp(grid, t, 1.0 / ratio)
+    return float(np.trapezoid(aa, grid) / (hi - lo)), float((hi - lo) / np.trapezoid(inv, grid))
+
+
 def read_reference(path):
     """B -> row of a filament_reference.py CSV; empty when the file is missing."""
     ref = {}
@@ -369,6 +500,16 @@ def plots(rows, refs, out):
                         label=f"kBT = {kt:g}, end {1 if end == 2 else 2}")
     curve(ax, 1.0, "A_end1_over_L", "k")
     curve(ax, 0.1, "A_end1_over_L", "0.5")
+    for kt, col in ((1.0, "C2"), (0.1, "C3")):
+        flat = [r for r in rows if r[0] == kt and math.isfinite(r[16])]
+        if flat:
+            ax.plot([r[1] for r in flat], [r[16] for r in flat], "+", color=col, ms=8,
+                    label=f"kBT = {kt:g}, mean shape untilted")
+    for kt, col in ((1.0, "k"), (0.1, "0.5")):
+        win = [r for r in rows if r[0] == kt and math.isfinite(r[14])]
+        if win:
+            ax.plot([r[1] for r in win], [r[14] for r in win], "x", color=col, ms=7,
+                    label=f"RPY box over each run's window from a straight start (kBT = {kt:g})")
     save(fig, ax, "A / L", "Fig. 8: bending amplitude", "fig8.png")
     fig, ax = plt.subplots(figsize=(9, 3.6))
     pts = [r for r in rows if r[0] == 0.1]
@@ -380,6 +521,10 @@ def plots(rows, refs, out):
                     fmt="D", mfc="none", capsize=2,
                     label="dpd-par, kBT = 0.1, against gamma_stiff at the same force")
     curve(ax, 0.1, "gamma_over_gamma_stiff", "0.5")
+    win = [r for r in pts if math.isfinite(r[15])]
+    if win:
+        ax.plot([r[1] for r in win], [r[15] for r in win], "x", color="0.5", ms=7,
+                label="RPY box over each run's window from a straight start")
     ax.set_ylim(bottom=0.0)
     save(fig, ax, "gamma / gamma_stiff", "Fig. 9: friction", "fig9.png")
     print(f"plots: {out}/fig8.png, {out}/fig9.png", file=sys.stderr)
