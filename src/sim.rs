@@ -17,6 +17,8 @@
 //!    e. cell list and half neighbour list within rc + skin; with Lowe-Andersen instead the
 //!    thermostat's list: the copies of the cell columns this rank sweeps, put in their cells
 //!    now, and their pairs within rc + skin in the sweep order (each pair on one rank only);
+//!    f. with FBC or EBC walls, the owned free particles within reach + skin of a surface,
+//!    the only ones the boundary force and its controllers can meet before the next rebuild;
 //!
 //!    otherwise **forward** x (and v~) to the existing ghosts;
 //! 4. **forces**, each summed in fixed point:
@@ -707,6 +709,9 @@ impl Engine {
         self.map_bonded();
         self.x_built.clear();
         self.x_built.extend_from_slice(&self.p.x[..self.p.n_local]);
+        if let Some(w) = &mut self.walls {
+            w.index_near(&self.p, self.skin);
+        }
         self.built = true;
         self.rebuilds += 1;
         self.timers.lap(Section::Neighbour);

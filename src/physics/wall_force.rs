@@ -169,6 +169,30 @@ pub struct BoundaryForce {
     pub sampled: u64,
     /// Controller updates done.
     pub updates: u64,
+    /// Owned free particles within reach + margin of a surface when they were last indexed
+    /// (at each neighbour-list rebuild): no other particle comes within reach before the
+    /// next one, so the force and the samples visit only these, in index order (the same
+    /// sums). Until indexed, every particle is visited.
+    near: Vec<u32>,
+    indexed: bool,
+}
+
+/// Which wall of a gap `gap` wide is nearer to `z` (0 the lower), and the distance to it.
+#[inline]
+fn nearest(gap: f64, z: f64) -> (usize, f64) {
+    let up = gap - z;
+    if z <= up {
+        (0, z)
+    } else {
+        (1, up)
+    }
+}
+
+/// The indexed particles `near`, or all of `0..n` when they are not indexed.
+fn visited(near: &[u32], indexed: bool, n: usize) -> impl Iterator<Item = usize> + '_ {
+    let all = (!indexed).then_some(0..n).into_iter().flatten();
+    let listed = near[..if indexed { near.len() } else { 0 }].iter();
+    all.chain(listed.map(|&i| i as usize))
 }
 
 impl BoundaryForce {
@@ -180,6 +204,8 @@ impl BoundaryForce {
             sums: vec![0; n],
             sampled: 0,
             updates: 0,
+            near: Vec::new(),
+            indexed: false,
         }
     }
 
@@ -187,15 +213,35 @@ impl BoundaryForce {
         !self.sums.is_empty()
     }
 
+    /// The distance within which the force or a controller acts on a particle.
+    fn reach(&self) -> f64 {
+        let shear_range = self.spec.shear.as_ref().map_or(0.0, |c| c.range);
+        self.spec.rc.max(shear_range)
+    }
+
+    /// Indexes the owned free particles within reach + `margin` of a surface. `margin` must
+    /// bound how far any particle moves before the next indexing: the skin, since the list
+    /// is rebuilt before any particle moves skin / 2 from where it was built (or from here).
+    pub fn index_near(&mut self, x: &[[f64; 3]], species: &[u16], margin: f64) {
+        let limit = self.reach() + margin;
+        self.near.clear();
+        for (i, xi) in x.iter().enumerate() {
+            if self.spec.species_free[species[i] as usize] && self.nearest(xi[2]).1 < limit {
+                self.near.push(i as u32);
+            }
+        }
+        self.indexed = true;
+    }
+
+    /// The particles that [`BoundaryForce::index_near`] found, or all `n` before it ran.
+    fn visited(&self, n: usize) -> impl Iterator<Item = usize> + '_ {
+        visited(&self.near, self.indexed, n)
+    }
+
     /// Which wall is nearer to `z`, and the distance to it.
     #[inline]
     fn nearest(&self, z: f64) -> (usize, f64) {
-        let up = self.spec.gap - z;
-        if z <= up {
-            (0, z)
-        } else {
-            (1, up)
-        }
+        nearest(self.spec.gap, z)
     }
 
     /// Adds the boundary force to each free particle's `f`; the wall's reaction over `dt`
@@ -210,8 +256,9 @@ impl BoundaryForce {
     ) {
         let s = &self.spec;
         let shear_range = s.shear.as_ref().map_or(0.0, |c| c.range);
-        let reach = s.rc.max(shear_range);
-        for (i, fi) in f.iter_mut().enumerate() {
+        let reach = self.reach();
+        for i in self.visited(f.len()) {
+            let fi = &mut f[i];
             let sp = species[i] as usize;
             if !s.species_free[sp] {
                 continue;
@@ -249,22 +296,23 @@ impl BoundaryForce {
         self.sampled += 1;
         let s = &self.spec;
         let nd = s.density.as_ref().map_or(0, |d| d.bins);
-        for i in 0..p.n_local {
+        let sums = &mut self.sums;
+        for i in visited(&self.near, self.indexed, p.n_local) {
             if !s.species_free[p.species[i] as usize] {
                 continue;
             }
-            let (w, h) = self.nearest(p.x[i][2]);
+            let (w, h) = nearest(s.gap, p.x[i][2]);
             if nd > 0 && h < s.rc {
                 let bin = ((h / s.rc * nd as f64) as usize).min(nd - 1);
-                self.sums[w * nd + bin] += 1;
+                sums[w * nd + bin] += 1;
             }
             if let Some(c) = &s.shear {
                 if h < c.range {
                     let bin = ((2.0 * h / c.range) as usize).min(1);
                     let k = 2 * nd + 6 * w + 3 * bin;
-                    self.sums[k] += 1;
-                    self.sums[k + 1] += (p.v[i][0] * VELOCITY_SCALE).round() as i64;
-                    self.sums[k + 2] += (p.v[i][1] * VELOCITY_SCALE).round() as i64;
+                    sums[k] += 1;
+                    sums[k + 1] += (p.v[i][0] * VELOCITY_SCALE).round() as i64;
+                    sums[k + 2] += (p.v[i][1] * VELOCITY_SCALE).round() as i64;
                 }
             }
         }
@@ -477,6 +525,57 @@ mod tests {
             p.push_local(k as u32, *s, NO_BODY, *x, *v, *v, [0.0; 3], [0; 3], &[]);
         }
         p
+    }
+
+    /// After indexing, the force and the samples visit only the particles near a surface,
+    /// and give what the visit of every particle gives as long as none has moved more
+    /// than the margin since.
+    #[test]
+    fn the_indexed_particles_give_the_full_visits_sums() {
+        let at: Vec<([f64; 3], [f64; 3], u16)> = (0..50)
+            .map(|k| {
+                let z = 0.05 + 0.098 * k as f64;
+                (
+                    [0.1 * k as f64, 0.0, z],
+                    [0.01 * k as f64, -0.02, 0.0],
+                    (k % 7 == 3) as u16,
+                )
+            })
+            .collect();
+        let make = || {
+            let mut b = shear(1.0, 0.0);
+            b.spec.density = Some(DensityControl {
+                bins: 4,
+                gain: 1.0,
+                correction: [vec![0.1, 0.2, 0.3, 0.4], vec![0.4, 0.3, 0.2, 0.1]],
+            });
+            b.sums = vec![0; 2 * 4 + 12];
+            b
+        };
+        let p0 = particles(&at);
+        let (mut full, mut listed) = (make(), make());
+        listed.index_near(&p0.x, &p0.species, 0.3);
+        assert!(
+            listed.near.len() < 40,
+            "{} of 50 indexed",
+            listed.near.len()
+        );
+        // Every particle moves by 0.28 towards the middle or away from it.
+        let mut p = p0.clone();
+        for (k, x) in p.x.iter_mut().enumerate() {
+            x[2] += if k % 2 == 0 { 0.28 } else { -0.28 };
+        }
+        let (mut f1, mut f2) = (vec![[0.0; 3]; 50], vec![[0.0; 3]; 50]);
+        let (mut q1, mut q2) = ([[0.0; 3]; 2], [[0.0; 3]; 2]);
+        full.apply(&p.x, &p.species, &mut f1, &mut q1, 0.01);
+        listed.apply(&p.x, &p.species, &mut f2, &mut q2, 0.01);
+        assert_eq!(f1, f2);
+        assert_eq!(q1, q2);
+        assert!(f1.iter().any(|f| f[2] != 0.0));
+        full.sample(&p);
+        listed.sample(&p);
+        assert_eq!(full.sums, listed.sums);
+        assert!(full.sums.iter().any(|&c| c != 0));
     }
 
     /// A shear controller (range 1, p 2) on [`spec`]'s walls.

@@ -65,6 +65,15 @@ impl Walls {
         }
     }
 
+    /// After a neighbour-list rebuild: the boundary force's particles within its reach
+    /// until the next one (`margin` the skin).
+    pub fn index_near(&mut self, p: &Particles, margin: f64) {
+        if let Some(b) = &mut self.boundary {
+            let n = p.n_local;
+            b.index_near(&p.x[..n], &p.species[..n], margin);
+        }
+    }
+
     /// Before the move: remember where the owned particles are.
     pub fn before_move(&mut self, p: &Particles) {
         self.impulse_steps += 1;
