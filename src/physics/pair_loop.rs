@@ -665,10 +665,11 @@ fn fill(
 /// Species terms of the batch: a_ij from the table (the list holds no pair it skips).
 fn species_terms(tables: &PairTables, sp: &[u16], bt: &mut Batch, m: usize) {
     let ns = tables.n_species;
-    for k in 0..m {
-        let t = sp[bt.bi[k] as usize] as usize * ns + sp[bt.bj[k] as usize] as usize;
+    let pairs = bt.bi[..m].iter().zip(&bt.bj[..m]);
+    for (a, (&i, &j)) in bt.a[..m].iter_mut().zip(pairs) {
+        let t = sp[i as usize] as usize * ns + sp[j as usize] as usize;
         debug_assert!(!tables.skip[t], "a skipped pair in the list");
-        bt.a[k] = tables.a_ij[t];
+        *a = tables.a_ij[t];
     }
 }
 
