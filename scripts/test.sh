@@ -109,6 +109,8 @@ short "table4.sh --quick" bash -c '
         > "$1/table4-pair.txt"
     grep -q "^| EBC | poiseuille | pair | 1 |" "$1/table4-pair.txt"
     grep -q "^EBC poiseuille, single particles and pairs (2 runs" "$1/table4-pair.txt"
+    # Every number of every row is a number, the pair row's u_inf error included.
+    ! grep -qi nan "$1/table4/table4.csv"
 ' _ "$scripts_dir"
 # Tables V-VIII's pipeline on a subset: 2000-step rows, the tables, both box-size fits and
 # the orientation average.

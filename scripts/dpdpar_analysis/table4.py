@@ -91,8 +91,8 @@ def partner_of(particles):
 
 
 def pair_cs(sc, f, f_err):
-    """(u_inf, Cs, Cs error, Re) of one particle of a pair run by Eq. 15 (as the engine
-    gives them for one particle, src/observe/stokes.rs), F the mean of the two drags;
+    """(u_inf, its error, Cs, Cs error, Re) of one particle of a pair run by Eq. 15 (as the
+    engine gives them for one particle, src/observe/stokes.rs), F the mean of the two drags;
     the errors of F, mu and R_SE propagated by central differences, taken as independent."""
     ref = sc["observe"]["reference"]
     h, gap = ref["height"], sc["box_length"][2]
@@ -107,13 +107,15 @@ def pair_cs(sc, f, f_err):
     x = [f, ref["viscosity"], ref["stokes_einstein_radius"]]
     sig = [f_err, ref.get("viscosity_err", 0.0), ref.get("stokes_einstein_radius_err", 0.0)]
     u_inf, cs, re = numbers(*x)
-    var = 0.0
+    var_u, var = 0.0, 0.0
     for k in range(3):
         up, down = list(x), list(x)
         up[k] += sig[k]
         down[k] -= sig[k]
-        var += ((numbers(*up)[1] - numbers(*down)[1]) / 2) ** 2
-    return u_inf, cs, math.sqrt(var), re
+        hi, lo = numbers(*up), numbers(*down)
+        var_u += ((hi[0] - lo[0]) / 2) ** 2
+        var += ((hi[1] - lo[1]) / 2) ** 2
+    return u_inf, math.sqrt(var_u), cs, math.sqrt(var), re
 
 
 def row(path):
@@ -138,8 +140,8 @@ def row(path):
                 raise SystemExit(f"{path}: a pair run is for Poiseuille flow (Eq. 15)")
             # drag_x is the sum over both particles; their mean is one particle's drag.
             fm, fe = f.value / 2, f.stderr / 2
-            u_inf, cs, cs_err, re = pair_cs(sc, fm, fe)
-            row.update(drag=fm, drag_err=fe, u_inf=u_inf, u_inf_err=float("nan"), re=re,
+            u_inf, u_err, cs, cs_err, re = pair_cs(sc, fm, fe)
+            row.update(drag=fm, drag_err=fe, u_inf=u_inf, u_inf_err=u_err, re=re,
                        cs6=cs / 6, cs6_err=cs_err / 6, variant="pair")
         else:
             cs, u = r.result("cs"), r.result("u_inf")
