@@ -109,7 +109,7 @@ short "table4.sh --quick" bash -c '
         > "$1/table4-pair.txt"
     grep -q "^| EBC | poiseuille | pair | 1 |" "$1/table4-pair.txt"
     grep -q "^EBC poiseuille, single particles and pairs (2 runs" "$1/table4-pair.txt"
-    # Every number of every row is a number, the pair row's u_inf error included.
+    # Every number of every row is a number, the u_inf error of the pair row included.
     if grep -qi nan "$1/table4/table4.csv"; then echo "a NaN in table4.csv" >&2; exit 1; fi
 ' _ "$scripts_dir"
 # Tables V-VIII's pipeline on a subset: 2000-step rows, the tables, both box-size fits and
