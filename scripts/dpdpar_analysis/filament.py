@@ -347,8 +347,6 @@ def merged_shape(segments):
     return (sum(s[3] for s in segments) / n, sum(s[4] for s in segments) / n, n)
 
 
-
-
 def untilted(sh):
     """A mean shape turned in its (force, chain) plane so that its end-to-end line is normal
     to the force, and its A/L then (the same from both ends). A nearly straight chain keeps

@@ -188,11 +188,10 @@ fn nearest(gap: f64, z: f64) -> (usize, f64) {
     }
 }
 
-/// The indexed particles `near`, or all of `0..n` when they are not indexed.
+/// The indexed particles `near` (empty until indexed), or all of `0..n` when not indexed.
 fn visited(near: &[u32], indexed: bool, n: usize) -> impl Iterator<Item = usize> + '_ {
     let all = (!indexed).then_some(0..n).into_iter().flatten();
-    let listed = near[..if indexed { near.len() } else { 0 }].iter();
-    all.chain(listed.map(|&i| i as usize))
+    all.chain(near.iter().map(|&i| i as usize))
 }
 
 impl BoundaryForce {
@@ -226,22 +225,12 @@ impl BoundaryForce {
         let limit = self.reach() + margin;
         self.near.clear();
         for (i, xi) in x.iter().enumerate() {
-            if self.spec.species_free[species[i] as usize] && self.nearest(xi[2]).1 < limit {
+            let free = self.spec.species_free[species[i] as usize];
+            if free && nearest(self.spec.gap, xi[2]).1 < limit {
                 self.near.push(i as u32);
             }
         }
         self.indexed = true;
-    }
-
-    /// The particles that [`BoundaryForce::index_near`] found, or all `n` before it ran.
-    fn visited(&self, n: usize) -> impl Iterator<Item = usize> + '_ {
-        visited(&self.near, self.indexed, n)
-    }
-
-    /// Which wall is nearer to `z`, and the distance to it.
-    #[inline]
-    fn nearest(&self, z: f64) -> (usize, f64) {
-        nearest(self.spec.gap, z)
     }
 
     /// Adds the boundary force to each free particle's `f`; the wall's reaction over `dt`
@@ -257,14 +246,14 @@ impl BoundaryForce {
         let s = &self.spec;
         let shear_range = s.shear.as_ref().map_or(0.0, |c| c.range);
         let reach = self.reach();
-        for i in self.visited(f.len()) {
+        for i in visited(&self.near, self.indexed, f.len()) {
             let fi = &mut f[i];
             let sp = species[i] as usize;
             if !s.species_free[sp] {
                 continue;
             }
             let scale = s.species_scale[sp];
-            let (w, h) = self.nearest(x[i][2]);
+            let (w, h) = nearest(s.gap, x[i][2]);
             if h >= reach {
                 continue;
             }
