@@ -101,25 +101,38 @@ done
 awk -v d="${rate[bench1]}" -v l="${rate[bench-la1]}" -v d2="${rate[bench2]}" -v l2="${rate[bench-la2]}" 'BEGIN {
     printf "Lowe-Andersen step cost / DPD step cost: %.2f on 1 rank, %.2f on 2 ranks\n", d / l, d2 / l2 }'
 # A walled channel against the periodic box, the same fluid and 24,000 fluid particles on 1
-# rank, paired (bench, then bench-walls, REPEAT times): time per fluid particle-step of the
-# loop (the frozen wall particles count as cost, not as particles).
+# rank: time per fluid particle-step of the loop (the frozen wall particles count as cost,
+# not as particles). Both run at the same time, one core each, so each round sees one phase
+# of the host (run after run it swings by 10-30 %); the launch order alternates. Prints each
+# round's ratio, their mean with its standard error, and best against best.
 best_walls=1e30
 best_bulk=1e30
+ratios=()
 for k in $(seq 1 "$repeat"); do
-    for scene in bench bench-walls; do
-        target/release/dpd-par "inputs/$scene.toml" --steps "$steps" --output "$tmp/w-$scene.h5" 2>/dev/null > "$tmp/w.out"
-        s="$(grep '^performance:' "$tmp/w.out" | sed -E 's/.* steps in ([0-9.]+) s.*/\1/')"
-        ns="$(awk -v s="$s" -v n="$steps" 'BEGIN { printf "%.2f", 1e9 * s / (n * 24000) }')"
-        echo "$scene, 1 rank, run $k: $ns ns per fluid particle-step ($s s loop)"
-        if [ "$scene" = bench ]; then
-            best_bulk="$(awk -v a="$best_bulk" -v b="$ns" 'BEGIN { print (b < a) ? b : a }')"
-        else
-            best_walls="$(awk -v a="$best_walls" -v b="$ns" 'BEGIN { print (b < a) ? b : a }')"
-        fi
+    order="bench bench-walls"
+    [ $((k % 2)) = 0 ] && order="bench-walls bench"
+    for scene in $order; do
+        target/release/dpd-par "inputs/$scene.toml" --steps "$steps" --output "$tmp/w-$scene.h5" 2>/dev/null > "$tmp/w-$scene.out" &
     done
+    wait
+    declare -A ns=()
+    for scene in bench bench-walls; do
+        s="$(grep '^performance:' "$tmp/w-$scene.out" | sed -E 's/.* steps in ([0-9.]+) s.*/\1/')"
+        ns[$scene]="$(awk -v s="$s" -v n="$steps" 'BEGIN { printf "%.2f", 1e9 * s / (n * 24000) }')"
+    done
+    best_bulk="$(awk -v a="$best_bulk" -v b="${ns[bench]}" 'BEGIN { print (b < a) ? b : a }')"
+    best_walls="$(awk -v a="$best_walls" -v b="${ns[bench-walls]}" 'BEGIN { print (b < a) ? b : a }')"
+    ratios+=("$(awk -v w="${ns[bench-walls]}" -v b="${ns[bench]}" 'BEGIN { printf "%.3f", w / b }')")
+    echo "walls round $k (both at once): periodic ${ns[bench]}, walled ${ns[bench-walls]} ns per fluid particle-step, ratio ${ratios[-1]}"
 done
-awk -v w="$best_walls" -v b="$best_bulk" 'BEGIN {
-    printf "walled channel (EBC) / periodic box, time per fluid particle-step, best of runs: %.2f / %.2f ns = %.3f (goal <= 1.15)\n", w, b, w / b }'
+printf '%s\n' "${ratios[@]}" | awk -v w="$best_walls" -v b="$best_bulk" '
+    { r[NR] = $1; s += $1 }
+    END {
+        m = s / NR; v = 0
+        for (i = 1; i <= NR; i++) v += (r[i] - m) ^ 2
+        se = NR > 1 ? sqrt(v / (NR - 1) / NR) : 0
+        printf "walled channel (EBC) / periodic box, time per fluid particle-step: mean of %d rounds %.3f +- %.3f, best against best %.2f / %.2f ns = %.3f (goal <= 1.15)\n", NR, m, se, w, b, w / b
+    }'
 # Table IX's 31-bead filament in a fluid-5 box (inputs/filament/filament.toml, 6000 fluid
 # particles, driven at B = 144) against the same box without the chain and its tables, on
 # 1 rank, paired: time per step of the loop (issue 19's goal: the bonded terms cost <= 5 %).

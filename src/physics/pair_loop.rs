@@ -174,6 +174,9 @@ pub struct PairTables {
     skip: Vec<bool>,
     /// Per species: any partner skipped.
     skip_any: Vec<bool>,
+    /// Per species: skipped by every species that skips any partner (a free particle is
+    /// not; a frozen one is, by every frozen species).
+    skipped_by_all: Vec<bool>,
 }
 
 impl PairTables {
@@ -200,6 +203,12 @@ impl PairTables {
         self.skip_any[s as usize]
     }
 
+    /// Whether every species that skips any partner skips species `s`.
+    #[inline(always)]
+    pub fn skipped_by_all(&self, s: u16) -> bool {
+        self.skipped_by_all[s as usize]
+    }
+
     pub fn new(a: &[f64], frozen: &[bool]) -> Self {
         let n = a.len();
         let mut a_ij = vec![0.0; n * n];
@@ -210,14 +219,18 @@ impl PairTables {
                 skip[i * n + j] = frozen[i] && frozen[j];
             }
         }
-        let skip_any = (0..n)
+        let skip_any: Vec<bool> = (0..n)
             .map(|i| skip[i * n..(i + 1) * n].contains(&true))
+            .collect();
+        let skipped_by_all = (0..n)
+            .map(|j| skip_any[j] && (0..n).all(|i| !skip_any[i] || skip[i * n + j]))
             .collect();
         PairTables {
             n_species: n,
             a_ij,
             skip,
             skip_any,
+            skipped_by_all,
         }
     }
 }
@@ -400,6 +413,10 @@ impl NeighborList {
                     }
                     push_cell(sc, run.0, run.1);
                     let na = a1 - a0;
+                    if p.species[a0..a1].iter().all(|&s| tables.skips_any(s)) {
+                        // Deep in a wall: rows would find only partners every row skips.
+                        drop_skipped_candidates(sc, na, &p.species, tables);
+                    }
                     if simd {
                         let len = sc.nj.len();
                         sc.nx.extend([0.0; SLACK]);
@@ -496,6 +513,22 @@ impl NeighborList {
             .zip(&self.j[..n])
             .map(|(&i, &j)| (i as usize, j as usize))
     }
+}
+
+/// Drops from a cell's candidate buffer, after its own `na` members, the candidates that
+/// every skipping species skips (the cell holds only such species, so no row of it would
+/// keep them). The others keep their order, so the rows come out as before.
+fn drop_skipped_candidates(sc: &mut PairScratch, na: usize, species: &[u16], tables: &PairTables) {
+    let mut kept = na;
+    for k in na..sc.nj.len() {
+        let j = sc.nj[k];
+        (sc.nx[kept], sc.ny[kept], sc.nz[kept], sc.nj[kept]) = (sc.nx[k], sc.ny[k], sc.nz[k], j);
+        kept += !tables.skipped_by_all(species[j as usize]) as usize;
+    }
+    sc.nx.truncate(kept);
+    sc.ny.truncate(kept);
+    sc.nz.truncate(kept);
+    sc.nj.truncate(kept);
 }
 
 /// Drops from one cell's rows (`j[start..]`, row ia ending at `row_end[ia]`, its particle of

@@ -246,6 +246,11 @@ impl BoundaryForce {
         let s = &self.spec;
         let shear_range = s.shear.as_ref().map_or(0.0, |c| c.range);
         let reach = self.reach();
+        // An integer power by multiplications: powf took longer than the rest of the pass.
+        let whole_power = s
+            .shear
+            .as_ref()
+            .and_then(|c| (c.power.fract() == 0.0).then_some(c.power as i32));
         for i in visited(&self.near, self.indexed, f.len()) {
             let fi = &mut f[i];
             let sp = species[i] as usize;
@@ -266,7 +271,8 @@ impl BoundaryForce {
             }
             let mut add = [0.0, 0.0, sign * normal * scale];
             if let (Some(c), true) = (&s.shear, h < shear_range) {
-                let weight = (1.0 - h / c.range).powf(c.power);
+                let u = 1.0 - h / c.range;
+                let weight = whole_power.map_or_else(|| u.powf(c.power), |k| u.powi(k));
                 add[0] -= c.force[w][0] * weight;
                 add[1] -= c.force[w][1] * weight;
             }
