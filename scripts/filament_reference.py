@@ -681,6 +681,18 @@ def selftest(args):
           f"gamma/gamma_stiff = {r['ratio']:.6f}, A/L = {amax:.2e}, steady = {r['steady']} "
           f"(t = {r['t']:.4g}, {r['steps']} steps, {r['wall']:.1f} s)")
 
+    # (4b) window means: a chain of the reference's own friction samples the window itself;
+    # one of half that friction moves twice as fast: it samples the reference over twice the
+    # times (the friction is about constant at B = 1).
+    t_half = 0.5 * r["t"]
+    g_own = window_means(r, 0.0, t_half)[1]
+    own = matched_window(r, 0.0, t_half, g_own)[0]
+    slow = matched_window(r, 0.0, 0.5 * t_half, 0.5 * g_own)
+    check("(4b) --window: the time scale is 1 at the reference's own friction, 2 at half of it",
+          abs(own - 1) < 1e-9 and abs(slow[0] - 2) < 0.01
+          and abs(slow[0] - slow[2] / (0.5 * g_own)) < 1e-9,
+          f"scale {own:.12f} and {slow[0]:.6f}")
+
     # (5) two beads, a -> 0 at fixed distance: gamma_stiff -> 2 x 6 pi mu a
     two = np.array([[0.0, 0, 0], [1.0, 0, 0]])
     devs = []
@@ -758,6 +770,41 @@ def plot(path, rows):
     fig.savefig(path, dpi=120)
 
 
+def window_means(r, t0, t1):
+    """(ends' mean A/L, gamma) over reference times [t0, t1] of run `r`'s approach
+    from the straight start (linear between accepted steps; the steady values beyond)."""
+    h = np.array(r["history"])
+    t, a, v = h[:, 0], 0.5 * (h[:, 1] + h[:, 2]), h[:, 4]
+    grid = np.linspace(t0, t1, 4001)
+    # gamma = N_f f / <v>, as the DPD runs define it.
+    gamma = r["f"] * len(r["x"]) / np.interp(grid, t, v).mean()
+    return float(np.interp(grid, t, a).mean()), float(gamma)
+
+
+def matched_window(r, t0, t1, match):
+    """(scale, A/L, gamma): the window means of run `r` over the window that a chain of
+    friction `match` samples as [t0, t1] (`match` <= 0: [t0, t1] itself). The same shapes at
+    a friction scaled by s follow in times scaled by s, so the reference's window is
+    [t0, t1] x scale with scale = gamma_ref(window) / match, a fixed point found by
+    iteration."""
+    scale = 1.0
+    if match > 0:
+        for _ in range(50):
+            scale = window_means(r, t0 * scale, t1 * scale)[1] / match
+    return (scale, *window_means(r, t0 * scale, t1 * scale))
+
+
+def window_report(r, model, t0, t1, match):
+    """`matched_window` as a line, with the shielding gamma / (N_f 6 pi mu a): 1 for
+    free-draining beads, lower the more the beads shield each other."""
+    scale, a, g = matched_window(r, t0, t1, match)
+    shield = g / (len(r["x"]) * 6 * math.pi * model.mu * model.a)
+    return (f"B = {r['B']:g}, window [{t0:g}, {t1:g}]"
+            + (f" at friction {match:g} (reference times x {scale:.4f})" if match > 0 else "")
+            + f": A/L ends' mean {a:.4f}, gamma {g:.6g}, gamma / gamma_stiff "
+              f"{g / r['gamma_stiff']:.4f}, shielding gamma / (N_f 6 pi mu a) {shield:.4f}")
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -794,6 +841,12 @@ def main(argv=None):
                    help="initial symmetric perturbation z += PERTURB L cos(2 pi s) (default 0)")
     p.add_argument("--asym", type=float, default=0.0,
                    help="initial antisymmetric perturbation z += ASYM L sin(2 pi s) (default 0)")
+    p.add_argument("--window", default="",
+                   help="'T0 T1': also print the means over [T0, T1] of the approach from the "
+                        "straight start (what a run sampling that window measures)")
+    p.add_argument("--match-friction", type=float, default=0.0,
+                   help="with --window: first rescale the reference's time so that its mean "
+                        "friction over the window is this (a DPD run's measured gamma)")
     p.add_argument("-v", "--verbose", action="store_true")
     args = p.parse_args(argv)
     if args.selftest:
@@ -839,6 +892,10 @@ def main(argv=None):
               f"{r['steady']:>10} {r['t']:9.4g} {r['tau_b']:7.4g} {r['tau_sed']:8.4g} "
               f"{r['dt_max']:7.3g} {r['steps']:6d} {r['wall']:6.1f} {r['bond_max']:8.4f} "
               f"{r['nb_min']:8.4f}{extra}", flush=True)
+    if args.window:
+        t0, t1 = (float(v) for v in args.window.split())
+        for r in rows:
+            print(window_report(r, model, t0, t1, args.match_friction))
     if args.csv:
         with open(args.csv, "w") as fh:
             fh.write("B,f,A_end1_over_L,A_end2_over_L,gamma_over_gamma_stiff,v_mean,shape,"
