@@ -687,11 +687,11 @@ def selftest(args):
     t_half = 0.5 * r["t"]
     g_own = window_means(r, 0.0, t_half)[1]
     own = matched_window(r, 0.0, t_half, g_own)[0]
-    slow = matched_window(r, 0.0, 0.5 * t_half, 0.5 * g_own)
+    fast = matched_window(r, 0.0, 0.5 * t_half, 0.5 * g_own)
     check("(4b) --window: the time scale is 1 at the reference's own friction, 2 at half of it",
-          abs(own - 1) < 1e-9 and abs(slow[0] - 2) < 0.01
-          and abs(slow[0] - slow[2] / (0.5 * g_own)) < 1e-9,
-          f"scale {own:.12f} and {slow[0]:.6f}")
+          abs(own - 1) < 1e-9 and abs(fast[0] - 2) < 0.01
+          and abs(fast[0] - fast[2] / (0.5 * g_own)) < 1e-9,
+          f"scale {own:.12f} and {fast[0]:.6f}")
 
     # (5) two beads, a -> 0 at fixed distance: gamma_stiff -> 2 x 6 pi mu a
     two = np.array([[0.0, 0, 0], [1.0, 0, 0]])
