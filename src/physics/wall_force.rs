@@ -246,7 +246,7 @@ impl BoundaryForce {
         let s = &self.spec;
         let shear_range = s.shear.as_ref().map_or(0.0, |c| c.range);
         let reach = self.reach();
-        // An integer power by multiplications: powf took longer than the rest of the pass.
+        // An integer power by multiplications: powf took as long as the rest of the pass.
         let whole_power = s
             .shear
             .as_ref()
