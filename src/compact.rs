@@ -49,6 +49,47 @@ pub(crate) const PERMUTE: [[u32; 8]; 256] = {
     t
 };
 
+/// For each 4-bit mask, the order of eight 32-bit lanes that moves the set 64-bit lanes to
+/// the front (lane q of the mask is 32-bit lanes 2q and 2q + 1).
+pub(crate) const PERMUTE_PD: [[u32; 8]; 16] = {
+    let mut t = [[0u32; 8]; 16];
+    let mut mask = 0;
+    while mask < 16 {
+        let (mut lane, mut at) = (0, 0);
+        while lane < 4 {
+            if mask & (1 << lane) != 0 {
+                t[mask][2 * at] = 2 * lane as u32;
+                t[mask][2 * at + 1] = 2 * lane as u32 + 1;
+                at += 1;
+            }
+            lane += 1;
+        }
+        mask += 1;
+    }
+    t
+};
+
+/// The set lanes of `v` (by the 4-bit `mask`) stored from `dst` on, four slots written.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+pub(crate) unsafe fn store_kept_pd(dst: *mut f64, v: __m256d, mask: u32) {
+    let perm = _mm256_loadu_si256(PERMUTE_PD[mask as usize].as_ptr().cast());
+    let kept = _mm256_permutevar8x32_ps(_mm256_castpd_ps(v), perm);
+    _mm256_storeu_pd(dst, _mm256_castps_pd(kept));
+}
+
+/// The set lanes (by the 4-bit `mask`) of four u32 pairs stored from `dst` on, four slots
+/// written: pair q is [lo, hi] from the low halves of 64-bit lane q of `lo` (whose high
+/// half must be zero) and of `hi`, lo at the lower address.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+pub(crate) unsafe fn store_kept_pairs(dst: *mut [u32; 2], lo: __m256i, hi: __m256i, mask: u32) {
+    let pair = _mm256_or_si256(lo, _mm256_slli_epi64::<32>(hi));
+    store_kept_pd(dst.cast(), _mm256_castsi256_pd(pair), mask);
+}
+
 /// Whole groups of 8; returns (candidates done, kept).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
@@ -94,5 +135,16 @@ mod tests {
         // NaN distances are never kept, on either path.
         let mut out = vec![0; 8 + SLACK];
         assert_eq!(below(&[f64::NAN; 8], &[1; 8], 1.0, &mut out), 0);
+    }
+
+    #[test]
+    fn f64_lane_table_moves_kept_lanes_to_the_front() {
+        for mask in 0..16usize {
+            let kept: Vec<u32> = (0..4).filter(|q| mask & (1 << q) != 0).collect();
+            for (at, &q) in kept.iter().enumerate() {
+                assert_eq!(PERMUTE_PD[mask][2 * at], 2 * q);
+                assert_eq!(PERMUTE_PD[mask][2 * at + 1], 2 * q + 1);
+            }
+        }
     }
 }

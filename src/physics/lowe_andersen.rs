@@ -106,17 +106,17 @@ impl LaGrid {
     }
 }
 
-/// Minimum image of one coordinate difference `d` on a side `l` (`half` = l/2), with its
-/// shift code (0: +0, 2: +L, 3: -L, the index into `[0, -0, L, -L]`): d + s, s the one
-/// shift that brings d into [-L/2, L/2]. The vector select does the same operations.
+/// Minimum image of one coordinate difference `d` on a side `l` (`half` = l/2): d + s, s
+/// the one shift in {+0, +L, -L} that brings d into [-L/2, L/2]. The vector select and
+/// list build do the same operations.
 #[inline(always)]
-pub fn min_image_axis(d: f64, l: f64, half: f64) -> (f64, u8) {
+pub fn min_image_axis(d: f64, l: f64, half: f64) -> f64 {
     if d > half {
-        (d + (-l), 3)
+        d + (-l)
     } else if d < -half {
-        (d + l, 2)
+        d + l
     } else {
-        (d + 0.0, 0)
+        d + 0.0
     }
 }
 
@@ -193,22 +193,20 @@ pub struct LaWork {
     /// each colour starts.
     pub list: Vec<[u32; 2]>,
     pub list_colour_start: [usize; 9],
-    /// This step's pairs within rc, in sweep order, the code of each one's periodic shift
-    /// ([`LaWork::separation`]), and where each colour starts.
+    /// This step's pairs within rc, in sweep order, and where each colour starts.
     pub pairs: Vec<[u32; 2]>,
-    pub shifts: Vec<u8>,
     pub colour_start: [usize; 9],
-    /// Per axis, the shift values a code stands for: +0, -0, +L, -L.
-    shift_values: [[f64; 4]; 3],
+    /// The box's sides and their halves at the select, for [`LaWork::separation`].
+    length: [f64; 3],
+    half: [f64; 3],
     /// The accepted pairs of this step, in sweep order, the Philox words 0 and 1 of each,
     /// and its Gaussian number.
     accepted: Vec<u32>,
     accepted_words: Vec<[u32; 2]>,
     gauss: Vec<f64>,
-    // One chunk of the draw: ids and Philox words.
+    // One chunk of the draw: ids.
     id_lo: Vec<u32>,
     id_hi: Vec<u32>,
-    bits: Vec<[u32; 4]>,
     /// Fixed-point pair forces per entry.
     pub acc: Vec<[i64; 3]>,
     /// Positions, one array per axis, each with [`SLACK`] of padding.
@@ -240,20 +238,7 @@ struct ForceBatch {
     noise: Vec<f64>,
 }
 
-/// [`LaWork::separation`] from its parts.
-#[inline(always)]
-fn separation(
-    xs: &[Vec<f64>; 3],
-    [lo, hi]: [u32; 2],
-    code: u8,
-    values: &[[f64; 4]; 3],
-) -> [f64; 4] {
-    let (lo, hi, c) = (lo as usize, hi as usize, code as usize);
-    let d = [0usize, 1, 2].map(|a| (xs[a][lo] - xs[a][hi]) + values[a][(c >> (2 * a)) & 3]);
-    [d[0], d[1], d[2], d[0] * d[0] + d[1] * d[1] + d[2] * d[2]]
-}
-
-/// The pairs of `chunk` within rc (0 < r^2 < rc2), appended to `pairs` and `shifts`; their
+/// The pairs of `chunk` within rc (0 < r^2 < rc2), appended to `pairs`; their
 /// d and r^2 go to `f.d`, `f.r2` from slot 0 (the chunk is at most the batch).
 #[allow(clippy::too_many_arguments)]
 fn select_chunk(
@@ -263,7 +248,6 @@ fn select_chunk(
     rc2: f64,
     kernels: Kernels,
     pairs: &mut Vec<[u32; 2]>,
-    shifts: &mut Vec<u8>,
     f: &mut ForceBatch,
 ) {
     let from = pairs.len();
@@ -275,13 +259,13 @@ fn select_chunk(
         Kernels::Avx512 => unsafe {
             let xs = [&xs[0][..], &xs[1][..], &xs[2][..]];
             let d = [&mut dx[..], &mut dy[..], &mut dz[..]];
-            pair_simd::la_select(chunk, xs, l, rc2, pairs, shifts, d, &mut f.r2[..])
+            pair_simd::la_select(chunk, xs, l, rc2, pairs, d, &mut f.r2[..])
         },
         #[cfg(target_arch = "x86_64")]
         Kernels::Avx2 => unsafe {
             let xs = [&xs[0][..], &xs[1][..], &xs[2][..]];
             let d = [&mut dx[..], &mut dy[..], &mut dz[..]];
-            pair_avx2::la_select(chunk, xs, l, rc2, pairs, shifts, d, &mut f.r2[..])
+            pair_avx2::la_select(chunk, xs, l, rc2, pairs, d, &mut f.r2[..])
         },
         _ => 0,
     };
@@ -289,15 +273,14 @@ fn select_chunk(
     let [x, y, z] = xs;
     for &[lo, hi] in &chunk[done..] {
         let (i, j) = (lo as usize, hi as usize);
-        let (d0, c0) = min_image_axis(x[i] - x[j], l[0], h[0]);
-        let (d1, c1) = min_image_axis(y[i] - y[j], l[1], h[1]);
-        let (d2, c2) = min_image_axis(z[i] - z[j], l[2], h[2]);
+        let d0 = min_image_axis(x[i] - x[j], l[0], h[0]);
+        let d1 = min_image_axis(y[i] - y[j], l[1], h[1]);
+        let d2 = min_image_axis(z[i] - z[j], l[2], h[2]);
         let r2 = d0 * d0 + d1 * d1 + d2 * d2;
         if r2 < rc2 && r2 > 0.0 {
             let o = pairs.len() - from;
             (dx[o], dy[o], dz[o], f.r2[o]) = (d0, d1, d2, r2);
             pairs.push([lo, hi]);
-            shifts.push(c0 | c1 << 2 | c2 << 4);
         }
     }
 }
@@ -529,8 +512,37 @@ impl LaWork {
             let k = ((corner[0] + ox) * ny + y) * nz + z;
             *c = (self.start[k] as usize, self.start[k + 1] as usize);
         }
-        // Pass 1 over the block's cell pairs, in `BLOCK_PAIRS` order: the candidates within
-        // reach. Pass 2 records them.
+        let l = bx.length;
+        // Only a block on a periodic face (frame column nx is grid column 0) has pairs that
+        // need a minimum-image shift.
+        let wraps =
+            corner[1] + 1 == ny || corner[2] + 1 == nz || self.c0 + corner[0] + 1 >= self.nx;
+        let kernels = self.kernels();
+        #[cfg(target_arch = "x86_64")]
+        if kernels == Kernels::Avx2 {
+            // SAFETY: the unit was detected; xs, id and inv_m are padded; entries are below
+            // 2^31 (`kernels`).
+            unsafe {
+                let xs = [&self.xs[0][..], &self.xs[1][..], &self.xs[2][..]];
+                let (id, inv_m) = (&self.id[..], &self.inv_m[..]);
+                let frozen = self.any_frozen;
+                pair_avx2::la_block_list(
+                    xs,
+                    id,
+                    inv_m,
+                    frozen,
+                    &cells,
+                    &BLOCK_PAIRS,
+                    l,
+                    reach2,
+                    wraps,
+                    &mut self.list,
+                );
+            }
+            return;
+        }
+        // AVX-512F and scalar in two passes. Pass 1 over the block's cell pairs, in
+        // `BLOCK_PAIRS` order: the candidates within reach. Pass 2 records them.
         let room: usize = BLOCK_PAIRS
             .iter()
             .map(|&(a, b)| (cells[a].1 - cells[a].0) * (cells[b].1 - cells[b].0))
@@ -540,24 +552,13 @@ impl LaWork {
             self.cand_i.resize(room.next_power_of_two(), 0);
             self.cand_j.resize(room.next_power_of_two(), 0);
         }
-        let l = bx.length;
-        // Only a block on a periodic face (frame column nx is grid column 0) has pairs that
-        // need a minimum-image shift.
-        let wraps =
-            corner[1] + 1 == ny || corner[2] + 1 == nz || self.c0 + corner[0] + 1 >= self.nx;
-        let kernels = self.kernels();
-        let m = if kernels != Kernels::Scalar {
-            let candidates = if kernels == Kernels::Avx512 {
-                pair_simd::la_block_candidates
-            } else {
-                pair_avx2::la_block_candidates
-            };
+        let m = if kernels == Kernels::Avx512 {
             // SAFETY: the unit was detected; xs is padded; the candidate arrays hold every
             // combination plus 16.
             #[cfg(target_arch = "x86_64")]
             unsafe {
                 let xs = [&self.xs[0][..], &self.xs[1][..], &self.xs[2][..]];
-                candidates(
+                pair_simd::la_block_candidates(
                     xs,
                     &cells,
                     &BLOCK_PAIRS,
@@ -583,9 +584,9 @@ impl LaWork {
                     let xi = [xs[i], ys[i], zs[i]];
                     let j0 = if a == b { i + 1 } else { b0 };
                     for j in j0..b1 {
-                        let d0 = min_image_axis(xi[0] - xs[j], l[0], h[0]).0;
-                        let d1 = min_image_axis(xi[1] - ys[j], l[1], h[1]).0;
-                        let d2 = min_image_axis(xi[2] - zs[j], l[2], h[2]).0;
+                        let d0 = min_image_axis(xi[0] - xs[j], l[0], h[0]);
+                        let d1 = min_image_axis(xi[1] - ys[j], l[1], h[1]);
+                        let d2 = min_image_axis(xi[2] - zs[j], l[2], h[2]);
                         let r2 = d0 * d0 + d1 * d1 + d2 * d2;
                         self.cand_i[m] = i as u32;
                         self.cand_j[m] = j as u32;
@@ -598,16 +599,11 @@ impl LaWork {
         // Pass 2: canonical orientation (lower id first), frozen-frozen pairs dropped.
         let (id, inv_m) = (&self.id[..], &self.inv_m[..]);
         let (ci, cj) = (&self.cand_i[..m], &self.cand_j[..m]);
-        let done = if kernels != Kernels::Scalar {
-            let orient = if kernels == Kernels::Avx512 {
-                pair_simd::la_orient
-            } else {
-                pair_avx2::la_orient
-            };
+        let done = if kernels == Kernels::Avx512 {
             // SAFETY: the unit was detected; candidates index the entries (below 2^31).
             #[cfg(target_arch = "x86_64")]
             unsafe {
-                orient(ci, cj, id, inv_m, self.any_frozen, &mut self.list)
+                pair_simd::la_orient(ci, cj, id, inv_m, self.any_frozen, &mut self.list)
             }
             #[cfg(not(target_arch = "x86_64"))]
             0
@@ -639,9 +635,8 @@ impl LaWork {
         const CHUNK: usize = 256;
         let rc2 = rc * rc;
         let l = bx.length;
-        self.shift_values = l.map(|v| [0.0, -0.0, v, -v]);
+        (self.length, self.half) = (l, l.map(|v| 0.5 * v));
         self.pairs.clear();
-        self.shifts.clear();
         self.acc.clear();
         self.acc.resize(self.entries(), [0; 3]);
         let kernels = self.kernels();
@@ -670,7 +665,6 @@ impl LaWork {
                     rc2,
                     kernels,
                     &mut self.pairs,
-                    &mut self.shifts,
                     &mut self.force_batch,
                 );
                 chunk_forces(
@@ -691,10 +685,19 @@ impl LaWork {
     }
 
     /// (d, r^2) of this step's pair `k`: d = (x_lo - x_hi) + s, s its minimum-image shift,
-    /// the very operations of [`LaWork::select_forces`], so the bits it tested.
+    /// the very operations of [`LaWork::select_forces`], so the bits it tested. Computed
+    /// again for the accepted pairs (Gamma dt of them) rather than kept for all.
     #[inline(always)]
     pub fn separation(&self, k: usize) -> [f64; 4] {
-        separation(&self.xs, self.pairs[k], self.shifts[k], &self.shift_values)
+        let [lo, hi] = self.pairs[k].map(|e| e as usize);
+        let d = [0usize, 1, 2].map(|a| {
+            min_image_axis(
+                self.xs[a][lo] - self.xs[a][hi],
+                self.length[a],
+                self.half[a],
+            )
+        });
+        [d[0], d[1], d[2], d[0] * d[0] + d[1] * d[1] + d[2] * d[2]]
     }
 
     /// The entries of local column `j` (entries are sorted by cell, cells column-major).
@@ -755,7 +758,6 @@ impl LoweAndersen {
         for v in [&mut w.id_lo, &mut w.id_hi] {
             v.resize(CHUNK, 0);
         }
-        w.bits.resize(CHUNK, [0; 4]);
         w.accepted.clear();
         w.accepted_words.clear();
         for (c, pairs) in w.pairs.chunks(CHUNK).enumerate() {
@@ -765,21 +767,16 @@ impl LoweAndersen {
                 id_lo[k] = id[lo as usize];
                 id_hi[k] = id[hi as usize];
             }
-            let bits = &mut w.bits[..n];
-            self.rng
-                .bits_batch(step, Purpose::LoweAccept, id_lo, id_hi, bits);
-            // Branch-free: every pair is written at the end, which moves on only when
-            // accepted. At Gamma dt = 0.375 a branch here mispredicted about every third pair.
-            let mut m = w.accepted.len();
-            w.accepted.resize(m + n, 0);
-            w.accepted_words.resize(m + n, [0; 2]);
-            for (k, b) in bits.iter().enumerate() {
-                w.accepted[m] = (c * CHUNK + k) as u32;
-                w.accepted_words[m] = [b[0], b[1]];
-                m += ((b[2] as u64) < self.threshold) as usize;
-            }
-            w.accepted.truncate(m);
-            w.accepted_words.truncate(m);
+            self.rng.accept_batch(
+                step,
+                Purpose::LoweAccept,
+                id_lo,
+                id_hi,
+                self.threshold,
+                (c * CHUNK) as u32,
+                &mut w.accepted,
+                &mut w.accepted_words,
+            );
         }
         // Box-Muller from words 0 and 1 (word 2 was the acceptance draw), here rather than
         // in the sweep, whose exchanges wait on each other.
@@ -899,16 +896,21 @@ mod tests {
     }
 
     #[test]
-    fn min_image_codes_index_the_shift_values() {
-        let values = [4.0f64].map(|l| [0.0, -0.0, l, -l])[0];
-        for d in [3.5f64, -3.5, 1.25, -0.0, 2.0, -2.0] {
-            let (m, code) = min_image_axis(d, 4.0, 2.0);
-            assert_eq!(m.to_bits(), (d + values[code as usize]).to_bits(), "{d}");
+    fn min_image_adds_one_shift() {
+        for (d, s) in [
+            (3.5f64, -4.0),
+            (-3.5, 4.0),
+            (1.25, 0.0),
+            (-0.0, 0.0),
+            (2.0, 0.0),
+            (-2.0, 0.0),
+        ] {
+            let m = min_image_axis(d, 4.0, 2.0);
+            assert_eq!(m.to_bits(), (d + s).to_bits(), "{d}");
             assert!(m.abs() <= 2.0);
-            assert_ne!(code, 1, "-0 is never a shift");
         }
-        assert_eq!(min_image_axis(3.5, 4.0, 2.0), (-0.5, 3));
-        assert_eq!(min_image_axis(-3.5, 4.0, 2.0), (0.5, 2));
+        // -0 + 0 is +0: the vector kernels add a zero shift too.
+        assert_eq!(min_image_axis(-0.0, 4.0, 2.0).to_bits(), 0.0f64.to_bits());
     }
 
     /// Random moves of at most `step` per axis from `x`, wrapped into the box.
@@ -987,7 +989,6 @@ mod tests {
             found.push((
                 w.list.clone(),
                 w.pairs.clone(),
-                w.shifts.clone(),
                 w.colour_start,
                 w.acc.clone(),
             ));

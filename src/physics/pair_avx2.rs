@@ -1,6 +1,6 @@
 //! AVX2 kernels of the pair loops, four list entries (or pairs, or candidates) per
 //! instruction: the force pass's stage A, velocity terms and fixed-point conversion, the
-//! neighbour-list build's distance tests, and the Lowe-Andersen list build (both passes)
+//! neighbour-list build's distance tests, and the Lowe-Andersen list build (its two passes in one)
 //! and per-step select. They stand in for [`super::pair_simd`]'s AVX-512F kernels on
 //! hosts without AVX-512 and follow the same rule: the scalar code's subtractions,
 //! products and sums in the same order, then compares, so the output is the same bits
@@ -8,43 +8,13 @@
 //!
 //! AVX2 has no compress instruction: kept lanes move to the front by one lane permutation
 //! from a table indexed by the keep mask ([`compact::PERMUTE`] for eight 32-bit lanes,
-//! [`PERMUTE_PD`] for four 64-bit ones), and whole registers are stored.
+//! [`compact::PERMUTE_PD`] for four 64-bit ones), and whole registers are stored.
 
 use super::pair_simd::{self, Entries, Geometry, Out, SLACK};
 #[cfg(target_arch = "x86_64")]
-use crate::compact;
+use crate::compact::{self, store_kept_pairs, store_kept_pd};
 #[cfg(target_arch = "x86_64")]
 use std::arch::x86_64::*;
-
-/// For each 4-bit mask, the order of eight 32-bit lanes that moves the set 64-bit lanes to
-/// the front (lane q of the mask is 32-bit lanes 2q and 2q + 1).
-const PERMUTE_PD: [[u32; 8]; 16] = {
-    let mut t = [[0u32; 8]; 16];
-    let mut mask = 0;
-    while mask < 16 {
-        let (mut lane, mut at) = (0, 0);
-        while lane < 4 {
-            if mask & (1 << lane) != 0 {
-                t[mask][2 * at] = 2 * lane as u32;
-                t[mask][2 * at + 1] = 2 * lane as u32 + 1;
-                at += 1;
-            }
-            lane += 1;
-        }
-        mask += 1;
-    }
-    t
-};
-
-/// The set lanes of `v` (by the 4-bit `mask`) stored from `dst` on, four slots written.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-#[inline]
-unsafe fn store_kept_pd(dst: *mut f64, v: __m256d, mask: u32) {
-    let perm = _mm256_loadu_si256(PERMUTE_PD[mask as usize].as_ptr().cast());
-    let kept = _mm256_permutevar8x32_ps(_mm256_castpd_ps(v), perm);
-    _mm256_storeu_pd(dst, _mm256_castps_pd(kept));
-}
 
 /// The set lanes of the eight u32 at `src` (by the 8-bit `mask`) stored from `dst` on,
 /// eight slots written.
@@ -354,11 +324,11 @@ pub unsafe fn cell_rows(
 }
 
 /// Four lanes of [`crate::physics::lowe_andersen::min_image_axis`]: d + s with s = -L above
-/// L/2, +L below -L/2, +0 else, and the lanes shifted each way.
+/// L/2, +L below -L/2, +0 else.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline]
-unsafe fn min_image_axis(d: __m256d, l: f64) -> (__m256d, __m256d, __m256d) {
+unsafe fn min_image_axis(d: __m256d, l: f64) -> __m256d {
     let half = _mm256_set1_pd(0.5 * l);
     let above = _mm256_cmp_pd::<_CMP_GT_OQ>(d, half);
     let below = _mm256_cmp_pd::<_CMP_LT_OQ>(d, _mm256_set1_pd(-(0.5 * l)));
@@ -366,13 +336,12 @@ unsafe fn min_image_axis(d: __m256d, l: f64) -> (__m256d, __m256d, __m256d) {
         _mm256_and_pd(above, _mm256_set1_pd(-l)),
         _mm256_and_pd(below, _mm256_set1_pd(l)),
     );
-    (_mm256_add_pd(d, s), above, below)
+    _mm256_add_pd(d, s)
 }
 
 /// [`super::pair_simd::la_select`] on AVX2, four pairs at a time: per pair [lo, hi] the
-/// minimum-image d and r^2; those with 0 < r^2 < rc2 appended to `pairs` with their shift
-/// codes, their d and r^2 written to `d` and `r2` from slot 0. Returns the prefix of `list`
-/// done (a multiple of 4).
+/// minimum-image d and r^2; those with 0 < r^2 < rc2 appended to `pairs`, their d and r^2
+/// written to `d` and `r2` from slot 0. Returns the prefix of `list` done (a multiple of 4).
 ///
 /// # Safety
 /// The CPU must have AVX2; list entries index `xs` and are below 2^31; `d` and `r2` hold
@@ -386,16 +355,13 @@ pub unsafe fn la_select(
     length: [f64; 3],
     rc2: f64,
     pairs: &mut Vec<[u32; 2]>,
-    codes: &mut Vec<u8>,
     d: [&mut [f64]; 3],
     r2: &mut [f64],
 ) -> usize {
     let n = list.len() / 4 * 4;
     assert!(d.iter().all(|a| a.len() >= n + SLACK) && r2.len() >= n + SLACK);
     pairs.reserve(n + SLACK);
-    codes.reserve(n + SLACK);
     let (mut w, start) = (pairs.len(), pairs.len());
-    assert_eq!(w, codes.len());
     let rc2v = _mm256_set1_pd(rc2);
     let zero = _mm256_setzero_pd();
     let [dx, dy, dz] = d;
@@ -407,8 +373,6 @@ pub unsafe fn la_select(
             [0, 1, 2, 3].map(|q| (*p.add(q))[0]),
             [0, 1, 2, 3].map(|q| (*p.add(q))[1]),
         );
-        // Per lane the shift code, 3 (-L) or 2 (+L) at bits 2a of axis a, as an integer.
-        let mut code = _mm256_setzero_pd();
         let dv = [0usize, 1, 2].map(|a| {
             // Scalar loads: faster than gathers, and than rows of [x, y, z] and a
             // transpose, on the AVX2 host measured (AMD Zen 3).
@@ -417,11 +381,7 @@ pub unsafe fn la_select(
                 let at = |q: usize| *x.add(e[q] as usize);
                 _mm256_setr_pd(at(0), at(1), at(2), at(3))
             };
-            let (d, above, below) = min_image_axis(_mm256_sub_pd(four(lo), four(hi)), length[a]);
-            let bits = |c: i64| _mm256_castsi256_pd(_mm256_set1_epi64x(c << (2 * a)));
-            code = _mm256_or_pd(code, _mm256_and_pd(above, bits(3)));
-            code = _mm256_or_pd(code, _mm256_and_pd(below, bits(2)));
-            d
+            min_image_axis(_mm256_sub_pd(four(lo), four(hi)), length[a])
         });
         // (dx^2 + dy^2) + dz^2, the scalar order.
         let r = _mm256_add_pd(
@@ -437,14 +397,7 @@ pub unsafe fn la_select(
             _mm256_castsi256_pd(pv),
             keep,
         );
-        // The kept codes in order, then one byte each (the slots past the kept ones are
-        // written again by the next group).
-        let mut kept = [0u64; 4];
-        store_kept_pd(kept.as_mut_ptr().cast(), code, keep);
-        let (cp, o) = (codes.as_mut_ptr().add(w), w - start);
-        for (q, &c) in kept.iter().enumerate() {
-            *cp.add(q) = c as u8;
-        }
+        let o = w - start;
         for (out, v) in [&mut *dx, &mut *dy, &mut *dz, &mut *r2]
             .into_iter()
             .zip([dv[0], dv[1], dv[2], r])
@@ -456,60 +409,75 @@ pub unsafe fn la_select(
     }
     // SAFETY: every slot below w was written above, within the reserved capacity.
     pairs.set_len(w);
-    codes.set_len(w);
     n
 }
 
-/// [`super::pair_simd::la_block_candidates`] on AVX2 (the same arguments and result).
+/// The Lowe-Andersen list build of one block on AVX2 in one pass, four candidates at a
+/// time: the pairs within reach ([`super::pair_simd::la_block_candidates`]' test), each as [lo, hi] with the
+/// lower id first and frozen-frozen pairs dropped ([`super::pair_simd::la_orient`]'s rule), appended to
+/// `list` in the two passes' order. A row's id and 1/m are broadcast and its candidates'
+/// read four in a row, where the second pass gathered both for every candidate.
 ///
 /// # Safety
-/// The CPU must have AVX2; `xs` padded by [`SLACK`]; `cand_i` and `cand_j` hold every
-/// combination plus 16.
+/// The CPU must have AVX2; `xs`, `id` and `inv_m` padded by [`SLACK`] past the block's
+/// entries, which are below 2^31.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,popcnt")]
 #[allow(clippy::too_many_arguments)]
-pub unsafe fn la_block_candidates(
+pub unsafe fn la_block_list(
     xs: [&[f64]; 3],
+    id: &[u32],
+    inv_m: &[f64],
+    any_frozen: bool,
     cells: &[(usize, usize); 8],
     pairs: &[(usize, usize); 14],
     length: [f64; 3],
     reach2: f64,
     wraps: bool,
-    cand_i: &mut [u32],
-    cand_j: &mut [u32],
-) -> usize {
-    if wraps {
-        block_candidates::<true>(xs, cells, pairs, length, reach2, cand_i, cand_j)
-    } else {
-        block_candidates::<false>(xs, cells, pairs, length, reach2, cand_i, cand_j)
+    list: &mut Vec<[u32; 2]>,
+) {
+    let at = (xs, id, inv_m);
+    match (wraps, any_frozen) {
+        (true, true) => block_list::<true, true>(at, cells, pairs, length, reach2, list),
+        (true, false) => block_list::<true, false>(at, cells, pairs, length, reach2, list),
+        (false, true) => block_list::<false, true>(at, cells, pairs, length, reach2, list),
+        (false, false) => block_list::<false, false>(at, cells, pairs, length, reach2, list),
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,popcnt")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn block_candidates<const WRAP: bool>(
-    xs: [&[f64]; 3],
+unsafe fn block_list<const WRAP: bool, const FROZEN: bool>(
+    (xs, id, inv_m): ([&[f64]; 3], &[u32], &[f64]),
     cells: &[(usize, usize); 8],
     pairs: &[(usize, usize); 14],
     length: [f64; 3],
     reach2: f64,
-    cand_i: &mut [u32],
-    cand_j: &mut [u32],
-) -> usize {
-    pair_simd::check_block(xs, cells, pairs, cand_i.len().min(cand_j.len()));
+    list: &mut Vec<[u32; 2]>,
+) {
+    let need: usize = pairs
+        .iter()
+        .map(|&(a, b)| (cells[a].1 - cells[a].0) * (cells[b].1 - cells[b].0))
+        .sum();
+    let top = cells.iter().map(|c| c.1).max().unwrap_or(0);
+    assert!(xs.iter().all(|a| a.len() >= top + SLACK));
+    assert!(id.len() >= top + SLACK && inv_m.len() >= top + SLACK && top < 1 << 31);
+    list.reserve(need + SLACK);
+    let mut w = list.len();
     let reach = _mm256_set1_pd(reach2);
-    let iota = _mm256_setr_epi32(0, 1, 2, 3, 0, 0, 0, 0);
-    let mut m = 0;
+    let zero = _mm256_setzero_pd();
+    let iota = _mm256_setr_epi64x(0, 1, 2, 3);
+    // Unsigned order by signed compares: both sides offset by 2^31.
+    let flip = _mm_set1_epi32(i32::MIN);
     for &(a, b) in pairs {
         let (a0, a1) = cells[a];
         let (b0, b1) = cells[b];
         for i in a0..a1 {
             let xi = [0, 1, 2].map(|k| _mm256_set1_pd(xs[k][i]));
-            let iv = _mm256_set1_epi32(i as i32);
+            let id_i = _mm_set1_epi32((id[i] ^ 1 << 31) as i32);
+            let im_i = _mm256_set1_pd(inv_m[i]);
+            let iv = _mm256_set1_epi64x(i as i64);
             let mut j = if a == b { i + 1 } else { b0 };
-            // Four at a time: cells hold about nine particles, so eight would leave more
-            // lanes empty.
             while j < b1 {
                 let left = b1 - j;
                 let valid: u32 = if left >= 4 { 0xf } else { (1 << left) - 1 };
@@ -517,7 +485,7 @@ unsafe fn block_candidates<const WRAP: bool>(
                 for k in 0..3 {
                     let mut d = _mm256_sub_pd(xi[k], _mm256_loadu_pd(xs[k].as_ptr().add(j)));
                     if WRAP {
-                        d = min_image_axis(d, length[k]).0;
+                        d = min_image_axis(d, length[k]);
                     }
                     r2 = if k == 0 {
                         _mm256_mul_pd(d, d)
@@ -526,105 +494,25 @@ unsafe fn block_candidates<const WRAP: bool>(
                     };
                 }
                 let hit = _mm256_cmp_pd::<_CMP_LT_OQ>(r2, reach);
-                let keep = _mm256_movemask_pd(hit) as u32 & valid;
-                let jv = _mm256_add_epi32(_mm256_set1_epi32(j as i32), iota);
-                let perm = _mm256_loadu_si256(compact::PERMUTE[keep as usize].as_ptr().cast());
-                _mm256_storeu_si256(
-                    cand_j.as_mut_ptr().add(m).cast(),
-                    _mm256_permutevar8x32_epi32(jv, perm),
+                let mut keep = _mm256_movemask_pd(hit) as u32 & valid;
+                if FROZEN {
+                    let im = _mm256_add_pd(im_i, _mm256_loadu_pd(inv_m.as_ptr().add(j)));
+                    keep &= _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_NEQ_UQ>(im, zero)) as u32;
+                }
+                let idj = _mm_xor_si128(_mm_loadu_si128(id.as_ptr().add(j).cast()), flip);
+                let swap = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(_mm_cmpgt_epi32(id_i, idj)));
+                let jv = _mm256_castsi256_pd(_mm256_add_epi64(_mm256_set1_epi64x(j as i64), iota));
+                let ivd = _mm256_castsi256_pd(iv);
+                let (lo, hi) = (
+                    _mm256_castpd_si256(_mm256_blendv_pd(ivd, jv, swap)),
+                    _mm256_castpd_si256(_mm256_blendv_pd(jv, ivd, swap)),
                 );
-                _mm256_storeu_si256(cand_i.as_mut_ptr().add(m).cast(), iv);
-                m += keep.count_ones() as usize;
+                store_kept_pairs(list.as_mut_ptr().add(w), lo, hi, keep);
+                w += keep.count_ones() as usize;
                 j += 4;
             }
         }
     }
-    m
-}
-
-/// [`super::pair_simd::la_orient`] on AVX2, four candidates at a time: each (i, j) as [lo,
-/// hi] with the lower id first, appended to `list` unless both are frozen (tested only when
-/// `any_frozen`). Returns the prefix done (a multiple of 4).
-///
-/// # Safety
-/// The CPU must have AVX2; candidates index `id` and `inv_m`, and are below 2^31.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,popcnt")]
-pub unsafe fn la_orient(
-    cand_i: &[u32],
-    cand_j: &[u32],
-    id: &[u32],
-    inv_m: &[f64],
-    any_frozen: bool,
-    list: &mut Vec<[u32; 2]>,
-) -> usize {
-    let n = cand_i.len().min(cand_j.len()) / 4 * 4;
-    let top = cand_i[..n]
-        .iter()
-        .chain(&cand_j[..n])
-        .max()
-        .map_or(0, |&m| m as usize);
-    assert!(n == 0 || (id.len() > top && inv_m.len() > top));
-    list.reserve(n + SLACK);
-    let mut w = list.len();
-    let zero = _mm256_setzero_pd();
-    // Unsigned order by signed compares: both sides offset by 2^31.
-    let flip = _mm_set1_epi32(i32::MIN);
-    let ids = id.as_ptr() as *const i32;
-    let mut k = 0;
-    while k < n {
-        let iv = _mm_loadu_si128(cand_i.as_ptr().add(k).cast());
-        let jv = _mm_loadu_si128(cand_j.as_ptr().add(k).cast());
-        let (idi, idj) = (
-            _mm_i32gather_epi32::<4>(ids, iv),
-            _mm_i32gather_epi32::<4>(ids, jv),
-        );
-        let swap = _mm_cmpgt_epi32(_mm_xor_si128(idi, flip), _mm_xor_si128(idj, flip));
-        let swap = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(swap));
-        let (i64v, j64v) = (
-            _mm256_castsi256_pd(_mm256_cvtepu32_epi64(iv)),
-            _mm256_castsi256_pd(_mm256_cvtepu32_epi64(jv)),
-        );
-        let (lo, hi) = (
-            _mm256_castpd_si256(_mm256_blendv_pd(i64v, j64v, swap)),
-            _mm256_castpd_si256(_mm256_blendv_pd(j64v, i64v, swap)),
-        );
-        let keep = if any_frozen {
-            let im = _mm256_add_pd(
-                _mm256_i32gather_pd::<8>(inv_m.as_ptr(), iv),
-                _mm256_i32gather_pd::<8>(inv_m.as_ptr(), jv),
-            );
-            _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_NEQ_UQ>(im, zero)) as u32
-        } else {
-            0xf
-        };
-        // [lo, hi] as two u32, lo at the lower address.
-        let pair = _mm256_or_si256(lo, _mm256_slli_epi64::<32>(hi));
-        store_kept_pd(
-            list.as_mut_ptr().add(w).cast(),
-            _mm256_castsi256_pd(pair),
-            keep,
-        );
-        w += keep.count_ones() as usize;
-        k += 4;
-    }
     // SAFETY: every slot below w was written above, within the reserved capacity.
     list.set_len(w);
-    n
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn f64_lane_table_moves_kept_lanes_to_the_front() {
-        for mask in 0..16usize {
-            let kept: Vec<u32> = (0..4).filter(|q| mask & (1 << q) != 0).collect();
-            for (at, &q) in kept.iter().enumerate() {
-                assert_eq!(PERMUTE_PD[mask][2 * at], 2 * q);
-                assert_eq!(PERMUTE_PD[mask][2 * at + 1], 2 * q + 1);
-            }
-        }
-    }
 }

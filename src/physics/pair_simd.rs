@@ -397,10 +397,10 @@ impl MinImage {
         }
     }
 
-    /// d + s along axis `k`, and the lanes shifted by -L (code 3) and by +L (code 2).
+    /// d + s along axis `k`.
     #[target_feature(enable = "avx512f")]
     #[inline]
-    unsafe fn apply(&self, k: usize, d: __m512d) -> (__m512d, u8, u8) {
+    unsafe fn apply(&self, k: usize, d: __m512d) -> __m512d {
         let above = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(d, self.half[k]);
         let below = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(d, self.neg_half[k]);
         let s = _mm512_mask_mov_pd(
@@ -408,16 +408,15 @@ impl MinImage {
             below,
             self.l[k],
         );
-        (_mm512_add_pd(d, s), above, below)
+        _mm512_add_pd(d, s)
     }
 }
 
 /// The Lowe-Andersen step's select ([`crate::physics::lowe_andersen::LaWork::select_forces`])
 /// on the longest prefix of `list` that is a multiple of 8: per pair [lo, hi], d = x_lo -
 /// x_hi per axis plus its minimum-image shift (`min_image_axis`: -L above L/2, +L below
-/// -L/2, +0 else), r^2; the pairs with 0 < r^2 < rc2 are appended to `pairs` with their
-/// shift codes, and their d and r^2 written to `d` and `r2` from slot 0. Returns the prefix
-/// length.
+/// -L/2, +0 else), r^2; the pairs with 0 < r^2 < rc2 are appended to `pairs`, and their d
+/// and r^2 written to `d` and `r2` from slot 0. Returns the prefix length.
 ///
 /// # Safety
 /// The CPU must have AVX-512F; list entries index `xs` (padded) and are below 2^31; `d`
@@ -431,7 +430,6 @@ pub unsafe fn la_select(
     length: [f64; 3],
     rc2: f64,
     pairs: &mut Vec<[u32; 2]>,
-    codes: &mut Vec<u8>,
     d: [&mut [f64]; 3],
     r2: &mut [f64],
 ) -> usize {
@@ -439,9 +437,7 @@ pub unsafe fn la_select(
     assert!(d.iter().all(|a| a.len() >= n + SLACK) && r2.len() >= n + SLACK);
     // Whole groups are stored; only the kept count advances.
     pairs.reserve(n + SLACK);
-    codes.reserve(n + SLACK);
     let (mut w, start) = (pairs.len(), pairs.len());
-    assert_eq!(w, codes.len());
     let zero = _mm512_setzero_pd();
     let mi = MinImage::new(length);
     let rc2v = _mm512_set1_pd(rc2);
@@ -452,16 +448,12 @@ pub unsafe fn la_select(
         let pv = _mm512_loadu_si512(list.as_ptr().add(k) as *const __m512i);
         let lo = _mm512_cvtepi64_epi32(pv);
         let hi = _mm512_cvtepi64_epi32(_mm512_srli_epi64::<32>(pv));
-        let mut code = _mm512_setzero_si512();
         let dv = [0usize, 1, 2].map(|a| {
             let raw = _mm512_sub_pd(
                 _mm512_i32gather_pd::<8>(lo, xs[a].as_ptr()),
                 _mm512_i32gather_pd::<8>(hi, xs[a].as_ptr()),
             );
-            let (d, above, below) = mi.apply(a, raw);
-            code = _mm512_mask_or_epi64(code, above, code, _mm512_set1_epi64(3 << (2 * a)));
-            code = _mm512_mask_or_epi64(code, below, code, _mm512_set1_epi64(2 << (2 * a)));
-            d
+            mi.apply(a, raw)
         });
         // (dx^2 + dy^2) + dz^2, the scalar order.
         let r = _mm512_add_pd(
@@ -473,10 +465,6 @@ pub unsafe fn la_select(
         _mm512_storeu_si512(
             pairs.as_mut_ptr().add(w) as *mut __m512i,
             _mm512_maskz_compress_epi64(keep, pv),
-        );
-        _mm_storel_epi64(
-            codes.as_mut_ptr().add(w) as *mut __m128i,
-            _mm512_cvtepi64_epi8(_mm512_maskz_compress_epi64(keep, code)),
         );
         let o = w - start;
         for (out, v) in [&mut *dx, &mut *dy, &mut *dz, &mut *r2]
@@ -490,7 +478,6 @@ pub unsafe fn la_select(
     }
     // SAFETY: every slot below w was written above, within the reserved capacity.
     pairs.set_len(w);
-    codes.set_len(w);
     n
 }
 
@@ -558,7 +545,7 @@ unsafe fn block_candidates<const WRAP: bool>(
                 for k in 0..3 {
                     let mut d = _mm512_sub_pd(xi[k], _mm512_loadu_pd(xs[k].as_ptr().add(j)));
                     if WRAP {
-                        d = mi.apply(k, d).0;
+                        d = mi.apply(k, d);
                     }
                     r2 = if k == 0 {
                         _mm512_mul_pd(d, d)

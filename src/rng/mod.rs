@@ -173,6 +173,49 @@ impl PairRng {
         }
     }
 
+    /// The pairs whose word 2 is below `threshold` (the Lowe-Andersen acceptance: Gamma dt
+    /// 2^32), `lo[k] <= hi[k]` already sorted: appends `base + k` to `accepted` and words 0
+    /// and 1 to `words`, in the order of k. [`PairRng::bits_batch`] and a filter, in one pass
+    /// on AVX2.
+    #[allow(clippy::too_many_arguments)]
+    pub fn accept_batch(
+        &self,
+        step: u64,
+        purpose: Purpose,
+        lo: &[u32],
+        hi: &[u32],
+        threshold: u64,
+        base: u32,
+        accepted: &mut Vec<u32>,
+        words: &mut Vec<[u32; 2]>,
+    ) {
+        let (c2, c3) = counter_tail(step, purpose);
+        let n = lo.len().min(hi.len());
+        let (lo, hi) = (&lo[..n], &hi[..n]);
+        let level = simd::detect();
+        let tail = [c2, c3];
+        let done = simd::accept_prefix(
+            level, self.key, tail, lo, hi, threshold, base, accepted, words,
+        );
+        // Branch-free: every pair is written at the end, which moves on only when accepted.
+        // At Gamma dt = 0.375 a branch here mispredicted about every third pair.
+        let mut m = accepted.len();
+        accepted.resize(m + n - done, 0);
+        words.resize(m + n - done, [0; 2]);
+        let mut put = |k: usize, w: [u32; 4]| {
+            accepted[m] = base + k as u32;
+            words[m] = [w[0], w[1]];
+            m += ((w[2] as u64) < threshold) as usize;
+        };
+        let (lo, hi) = (&lo[done..], &hi[done..]);
+        let more = simd::philox_prefix(level, self.key, c2, c3, lo, hi, |k, w| put(done + k, w));
+        for k in more..lo.len() {
+            put(done + k, philox4x32_10([lo[k], hi[k], c2, c3], self.key));
+        }
+        accepted.truncate(m);
+        words.truncate(m);
+    }
+
     /// Both Box-Muller outputs from words 0,1:
     /// r = sqrt(-2 ln u1), u1 in (0,1]; (r cos 2 pi u2, r sin 2 pi u2).
     #[inline]

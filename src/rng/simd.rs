@@ -170,6 +170,114 @@ philox_kernel!(
     _mm256_storeu_si256
 );
 
+/// The Lowe-Andersen acceptance on the longest prefix of whole groups of 8 the vector unit
+/// covers (AVX2 only, else 0): Philox on counters (lo[k], hi[k], c2, c3); where word 2 is
+/// below `threshold`, `base + k` is appended to `accepted` and words 0 and 1 to `words`, in
+/// the order of k. Returns the prefix length. The words never leave the registers but for
+/// the accepted pairs (Gamma dt of them), and two groups of 4 go through the rounds at once,
+/// so one's multiplies fill the other's latency.
+#[allow(clippy::too_many_arguments)]
+pub fn accept_prefix(
+    level: Level,
+    key: [u32; 2],
+    tail: [u32; 2],
+    lo: &[u32],
+    hi: &[u32],
+    threshold: u64,
+    base: u32,
+    accepted: &mut Vec<u32>,
+    words: &mut Vec<[u32; 2]>,
+) -> usize {
+    let n = lo.len().min(hi.len());
+    assert!(base as usize + n <= u32::MAX as usize);
+    match level {
+        // SAFETY: the level was detected at run time, so the CPU has AVX2.
+        #[cfg(target_arch = "x86_64")]
+        Level::Avx2 => unsafe {
+            let counters = (&lo[..n], &hi[..n], tail);
+            accept256(&round_keys(key), counters, threshold, base, accepted, words)
+        },
+        _ => 0,
+    }
+}
+
+/// [`rounds256`] on two vectors of counters, interleaved.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn rounds256x2(keys: &[[u32; 2]; 10], mut x: [[__m256i; 4]; 2]) -> [[__m256i; 4]; 2] {
+    let (m0, m1) = (
+        _mm256_set1_epi64x(PHILOX_M0 as i64),
+        _mm256_set1_epi64x(PHILOX_M1 as i64),
+    );
+    for &[k0, k1] in keys {
+        let (k0, k1) = (_mm256_set1_epi64x(k0 as i64), _mm256_set1_epi64x(k1 as i64));
+        for x in x.iter_mut() {
+            let p0 = _mm256_mul_epu32(m0, x[0]);
+            let p1 = _mm256_mul_epu32(m1, x[2]);
+            *x = [
+                _mm256_xor_si256(_mm256_xor_si256(_mm256_srli_epi64::<32>(p1), x[1]), k0),
+                p1,
+                _mm256_xor_si256(_mm256_xor_si256(_mm256_srli_epi64::<32>(p0), x[3]), k1),
+                p0,
+            ];
+        }
+    }
+    x
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,popcnt")]
+unsafe fn accept256(
+    keys: &[[u32; 2]; 10],
+    (lo, hi, tail): (&[u32], &[u32], [u32; 2]),
+    threshold: u64,
+    base: u32,
+    accepted: &mut Vec<u32>,
+    words: &mut Vec<[u32; 2]>,
+) -> usize {
+    use crate::compact::{store_kept_pairs, PERMUTE};
+    let n = lo.len().min(hi.len()) / 8 * 8;
+    let mut m = accepted.len();
+    assert_eq!(m, words.len());
+    accepted.reserve(n + 8);
+    words.reserve(n + 8);
+    // Word 2 < 2^32, so a threshold above it accepts all, as 2^32 does.
+    let limit = _mm256_set1_epi64x(threshold.min(1 << 32) as i64);
+    let low = _mm256_set1_epi64x(0xffff_ffff);
+    let iota = _mm256_setr_epi32(0, 1, 2, 3, 0, 0, 0, 0);
+    let mut k = 0;
+    while k < n {
+        // SAFETY: k + 8 <= n, within both slices.
+        let x = rounds256x2(
+            keys,
+            [
+                counters256(lo, hi, k, tail),
+                counters256(lo, hi, k + 4, tail),
+            ],
+        );
+        for (g, x) in x.into_iter().enumerate() {
+            let w2 = _mm256_and_si256(x[2], low);
+            let hit = _mm256_cmpgt_epi64(limit, w2);
+            let keep = _mm256_movemask_pd(_mm256_castsi256_pd(hit)) as u32;
+            let at = _mm256_add_epi32(_mm256_set1_epi32((base as usize + k + 4 * g) as i32), iota);
+            let perm = _mm256_loadu_si256(PERMUTE[keep as usize].as_ptr().cast());
+            _mm256_storeu_si256(
+                accepted.as_mut_ptr().add(m).cast(),
+                _mm256_permutevar8x32_epi32(at, perm),
+            );
+            let w0 = _mm256_and_si256(x[0], low);
+            store_kept_pairs(words.as_mut_ptr().add(m), w0, x[1], keep);
+            m += keep.count_ones() as usize;
+        }
+        k += 8;
+    }
+    // SAFETY: every slot below m was written above, within the reserved capacity.
+    accepted.set_len(m);
+    words.set_len(m);
+    n
+}
+
 /// Word 0 of Philox on counters (lo[k], hi[k], c2, c3), mapped to
 /// `scale * ((w0 + 0.5) 2^-31 - 1)` ([`super::u32_to_symmetric`], then the scale) and written
 /// to `out`, for the longest prefix the vector unit covers; returns its length. On AVX-512F
@@ -228,6 +336,67 @@ unsafe fn symmetric512(
 mod tests {
     use super::super::philox4x32_10;
     use super::*;
+
+    /// The acceptance kernel keeps the pairs a filter of the scalar words keeps, with their
+    /// words 0 and 1, in order, at thresholds from none to all accepted.
+    #[test]
+    fn acceptance_keeps_what_a_filter_of_the_words_keeps() {
+        let key = [0x1234_5678, 0x9abc_def0];
+        let n = 1003;
+        let lo: Vec<u32> = (0..n as u32).map(|k| k.wrapping_mul(40_503)).collect();
+        let hi: Vec<u32> = lo.iter().map(|&a| a.rotate_left(7) ^ 0x5555).collect();
+        let tail = [77, 0x0001_0002];
+        let v = crate::cpu::vector();
+        let what = if v.avx2 {
+            "AVX2 against a filter of the scalar words (there is no AVX-512F kernel: that host runs the 8-lane Philox and the filter)".to_string()
+        } else {
+            format!("skipped: no AVX2 (best here {})", crate::cpu::host_best())
+        };
+        crate::cpu::report_test_path("rng::simd::acceptance_keeps_what_a_filter_keeps", &what);
+        let rng = super::super::PairRng::new(u64::from(key[0]) | u64::from(key[1]) << 32);
+        for threshold in [0, 429_496_730, 1 << 31, 1 << 32, (1 << 32) + 5] {
+            let base = 5000;
+            let want: Vec<(u32, [u32; 2])> = (0..n)
+                .map(|k| (k, philox4x32_10([lo[k], hi[k], tail[0], tail[1]], key)))
+                .filter(|(_, w)| (w[2] as u64) < threshold)
+                .map(|(k, w)| (base + k as u32, [w[0], w[1]]))
+                .collect();
+            if v.avx2 {
+                let (mut acc, mut words) = (vec![1, 2], vec![[3, 4], [5, 6]]);
+                let done = accept_prefix(
+                    Level::Avx2,
+                    key,
+                    tail,
+                    &lo,
+                    &hi,
+                    threshold,
+                    base,
+                    &mut acc,
+                    &mut words,
+                );
+                assert_eq!(done, n / 8 * 8);
+                let got: Vec<(u32, [u32; 2])> = acc.into_iter().zip(words).collect();
+                let upto = want.partition_point(|&(k, _)| ((k - base) as usize) < done);
+                assert_eq!(&got[..2], &[(1, [3, 4]), (2, [5, 6])]);
+                assert_eq!(&got[2..], &want[..upto], "threshold {threshold}");
+            }
+            // The whole batch on the host's best path (the counters' words 2 and 3 are the
+            // step's and the purpose's: step 77, purpose 2 at step >> 32 = 1).
+            let (mut acc, mut words) = (Vec::new(), Vec::new());
+            let step = 77 | 1 << 32;
+            let purpose = super::super::Purpose::LoweAccept;
+            rng.accept_batch(
+                step, purpose, &lo, &hi, threshold, base, &mut acc, &mut words,
+            );
+            let got: Vec<(u32, [u32; 2])> = acc.into_iter().zip(words).collect();
+            assert_eq!(got, want, "threshold {threshold}");
+            if threshold == 0 {
+                assert!(got.is_empty());
+            } else if threshold >= 1 << 32 {
+                assert_eq!(got.len(), n);
+            }
+        }
+    }
 
     /// Every level the CPU has gives the scalar words, for counters spread over the u32
     /// range and a length that leaves a scalar tail.
