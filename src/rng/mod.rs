@@ -152,31 +152,10 @@ impl PairRng {
         }
     }
 
-    /// `bits` for many pairs at once (`lo[k] <= hi[k]` already sorted), written into `out`,
-    /// on the vector unit where the CPU has one.
-    pub fn bits_batch(
-        &self,
-        step: u64,
-        purpose: Purpose,
-        lo: &[u32],
-        hi: &[u32],
-        out: &mut [[u32; 4]],
-    ) {
-        let (c2, c3) = counter_tail(step, purpose);
-        let n = out.len().min(lo.len()).min(hi.len());
-        let (lo, hi, out) = (&lo[..n], &hi[..n], &mut out[..n]);
-        let done = simd::philox_prefix(simd::detect(), self.key, c2, c3, lo, hi, |k, w| {
-            out[k] = w;
-        });
-        for k in done..n {
-            out[k] = philox4x32_10([lo[k], hi[k], c2, c3], self.key);
-        }
-    }
-
     /// The pairs whose word 2 is below `threshold` (the Lowe-Andersen acceptance: Gamma dt
     /// 2^32), `lo[k] <= hi[k]` already sorted: appends `base + k` to `accepted` and words 0
-    /// and 1 to `words`, in the order of k. [`PairRng::bits_batch`] and a filter, in one pass
-    /// on AVX2.
+    /// and 1 to `words`, in the order of k: [`PairRng::bits`] and a filter, in one pass on
+    /// AVX2.
     #[allow(clippy::too_many_arguments)]
     pub fn accept_batch(
         &self,

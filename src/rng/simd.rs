@@ -280,9 +280,9 @@ unsafe fn accept256(
 
 /// Word 0 of Philox on counters (lo[k], hi[k], c2, c3), mapped to
 /// `scale * ((w0 + 0.5) 2^-31 - 1)` ([`super::u32_to_symmetric`], then the scale) and written
-/// to `out`, for the longest prefix the vector unit covers; returns its length. On AVX-512F
-/// the mapping runs in the vector registers too, with the scalar operations in their order,
-/// so the bits are the scalar ones.
+/// to `out`, for the longest prefix the vector unit covers; returns its length. The mapping
+/// runs in the vector registers too, with the scalar operations in their order, so the bits
+/// are the scalar ones; on AVX2 two groups of 4 go through the rounds at once.
 pub fn symmetric_prefix(
     level: Level,
     key: [u32; 2],
@@ -299,6 +299,12 @@ pub fn symmetric_prefix(
         Level::Avx512 => unsafe {
             let counters = (&lo[..n], &hi[..n], [c2, c3]);
             symmetric512(&round_keys(key), counters, scale, &mut out[..n])
+        },
+        // SAFETY: the level was detected at run time, so the CPU has AVX2.
+        #[cfg(target_arch = "x86_64")]
+        Level::Avx2 => unsafe {
+            let counters = (&lo[..n], &hi[..n], [c2, c3]);
+            symmetric256(&round_keys(key), counters, scale, &mut out[..n])
         },
         _ => philox_prefix(level, key, c2, c3, &lo[..n], &hi[..n], |k, w| {
             out[k] = scale * super::u32_to_symmetric(w[0]);
@@ -327,6 +333,46 @@ unsafe fn symmetric512(
         let w0 = _mm512_cvtepu32_pd(_mm512_cvtepi64_epi32(x[0]));
         let u = _mm512_sub_pd(_mm512_mul_pd(_mm512_add_pd(w0, half), step), one);
         _mm512_storeu_pd(out.as_mut_ptr().add(k), _mm512_mul_pd(scale, u));
+        k += 8;
+    }
+    k
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn symmetric256(
+    keys: &[[u32; 2]; 10],
+    (lo, hi, tail): (&[u32], &[u32], [u32; 2]),
+    scale: f64,
+    out: &mut [f64],
+) -> usize {
+    let (half, step, one) = (
+        _mm256_set1_pd(0.5),
+        _mm256_set1_pd(super::TWO_POW_M31),
+        _mm256_set1_pd(1.0),
+    );
+    let scale = _mm256_set1_pd(scale);
+    // Word 0 of each 64-bit lane to four i32, then to f64 exactly: offset by 2^31 for the
+    // signed conversion, which AVX2 has, and back.
+    let evens = _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6);
+    let (flip, offset) = (_mm_set1_epi32(i32::MIN), _mm256_set1_pd(2_147_483_648.0));
+    let n = out.len().min(lo.len()).min(hi.len()) / 8 * 8;
+    let mut k = 0;
+    while k < n {
+        // SAFETY: k + 8 <= n, within all three slices.
+        let x = rounds256x2(
+            keys,
+            [
+                counters256(lo, hi, k, tail),
+                counters256(lo, hi, k + 4, tail),
+            ],
+        );
+        for (g, x) in x.into_iter().enumerate() {
+            let w0 = _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(x[0], evens));
+            let w0 = _mm256_add_pd(_mm256_cvtepi32_pd(_mm_xor_si128(w0, flip)), offset);
+            let u = _mm256_sub_pd(_mm256_mul_pd(_mm256_add_pd(w0, half), step), one);
+            _mm256_storeu_pd(out.as_mut_ptr().add(k + 4 * g), _mm256_mul_pd(scale, u));
+        }
         k += 8;
     }
     k
