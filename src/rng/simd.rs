@@ -226,6 +226,26 @@ unsafe fn rounds256x2(keys: &[[u32; 2]; 10], mut x: [[__m256i; 4]; 2]) -> [[__m2
     x
 }
 
+/// Philox words of counters k..k + 8 as two groups of 4 (lanes of 64 bits, each word in the
+/// low half), through the rounds at once.
+///
+/// # Safety
+/// The CPU must have AVX2, and `k + 8` must be within both slices.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn eight256(
+    keys: &[[u32; 2]; 10],
+    (lo, hi, tail): (&[u32], &[u32], [u32; 2]),
+    k: usize,
+) -> [[__m256i; 4]; 2] {
+    let groups = [
+        counters256(lo, hi, k, tail),
+        counters256(lo, hi, k + 4, tail),
+    ];
+    rounds256x2(keys, groups)
+}
+
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,popcnt")]
 unsafe fn accept256(
@@ -249,13 +269,7 @@ unsafe fn accept256(
     let mut k = 0;
     while k < n {
         // SAFETY: k + 8 <= n, within both slices.
-        let x = rounds256x2(
-            keys,
-            [
-                counters256(lo, hi, k, tail),
-                counters256(lo, hi, k + 4, tail),
-            ],
-        );
+        let x = eight256(keys, (lo, hi, tail), k);
         for (g, x) in x.into_iter().enumerate() {
             let w2 = _mm256_and_si256(x[2], low);
             let hit = _mm256_cmpgt_epi64(limit, w2);
@@ -360,13 +374,7 @@ unsafe fn symmetric256(
     let mut k = 0;
     while k < n {
         // SAFETY: k + 8 <= n, within all three slices.
-        let x = rounds256x2(
-            keys,
-            [
-                counters256(lo, hi, k, tail),
-                counters256(lo, hi, k + 4, tail),
-            ],
-        );
+        let x = eight256(keys, (lo, hi, tail), k);
         for (g, x) in x.into_iter().enumerate() {
             let w0 = _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(x[0], evens));
             let w0 = _mm256_add_pd(_mm256_cvtepi32_pd(_mm_xor_si128(w0, flip)), offset);
