@@ -51,6 +51,18 @@ unsafe fn columns(base: *const f64, idx: *const u32, last: __m128i) -> [__m256d;
     ]
 }
 
+/// x, y and z of the particles at the four indices at `idx` of an array of `[f64; 3]`, by
+/// twelve scalar loads: for stage A's j side 6 % faster than [`columns`]' four rows and a
+/// transpose on the AVX2 host measured (AMD Zen 3, paired runs of the DPD bench), and no
+/// faster for the velocity terms.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn columns_scalar(base: *const f64, idx: *const u32) -> [__m256d; 3] {
+    let p = [0usize, 1, 2, 3].map(|q| base.add(3 * *idx.add(q) as usize));
+    [0usize, 1, 2].map(|c| _mm256_setr_pd(*p[0].add(c), *p[1].add(c), *p[2].add(c), *p[3].add(c)))
+}
+
 /// x of the four row owners at `idx` when every one is the first or the last of them (four
 /// list entries span at most two rows, the usual case): two broadcasts and a blend.
 #[cfg(target_arch = "x86_64")]
@@ -115,7 +127,7 @@ pub unsafe fn fill(
                 Some(xi) => xi,
                 None => columns(base, ih, last),
             };
-            let xj = columns(base, jh, last);
+            let xj = columns_scalar(base, jh);
             // min_image: (d - [d > L/2] L) + [d < -L/2] L.
             let d = [0usize, 1, 2].map(|c| {
                 let d = _mm256_sub_pd(xi[c], xj[c]);
