@@ -1,8 +1,8 @@
 //! AVX2 kernels of the pair loops, four list entries (or pairs, or candidates) per
 //! instruction: the force pass's stage A, velocity terms and fixed-point conversion, the
-//! neighbour-list build's distance tests, and the Lowe-Andersen list build (its two passes in one)
-//! and per-step select. They stand in for [`super::pair_simd`]'s AVX-512F kernels on
-//! hosts without AVX-512 and follow the same rule: the scalar code's subtractions,
+//! neighbour-list build's distance tests, and the Lowe-Andersen list build (its two passes
+//! in one) and per-step select. They stand in for [`super::pair_simd`]'s AVX-512F kernels
+//! on hosts without AVX-512 and follow the same rule: the scalar code's subtractions,
 //! products and sums in the same order, then compares, so the output is the same bits
 //! whichever runs.
 //!
@@ -425,10 +425,11 @@ pub unsafe fn la_select(
 }
 
 /// The Lowe-Andersen list build of one block on AVX2 in one pass, four candidates at a
-/// time: the pairs within reach ([`super::pair_simd::la_block_candidates`]' test), each as [lo, hi] with the
-/// lower id first and frozen-frozen pairs dropped ([`super::pair_simd::la_orient`]'s rule), appended to
-/// `list` in the two passes' order. A row's id and 1/m are broadcast and its candidates'
-/// read four in a row, where the second pass gathered both for every candidate.
+/// time: the pairs within reach ([`super::pair_simd::la_block_candidates`]' test), each as
+/// [lo, hi] with the lower id first and frozen-frozen pairs dropped
+/// ([`super::pair_simd::la_orient`]'s rule), appended to `list` in the two passes' order. A
+/// row's id and 1/m are broadcast and its candidates' read four in a row, where the second
+/// pass gathered both for every candidate.
 ///
 /// # Safety
 /// The CPU must have AVX2; `xs`, `id` and `inv_m` padded by [`SLACK`] past the block's

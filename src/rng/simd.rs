@@ -402,7 +402,11 @@ mod tests {
         let tail = [77, 0x0001_0002];
         let v = crate::cpu::vector();
         let what = if v.avx2 {
-            "AVX2 against a filter of the scalar words (there is no AVX-512F kernel: that host runs the 8-lane Philox and the filter)".to_string()
+            concat!(
+                "AVX2 against a filter of the scalar words (no AVX-512F kernel: ",
+                "that host runs the 8-lane Philox and the filter)"
+            )
+            .to_string()
         } else {
             format!("skipped: no AVX2 (best here {})", crate::cpu::host_best())
         };
