@@ -589,7 +589,8 @@ impl Engine {
                     la.work.reload_v(la.work.column_entries(j), source);
                 }
             }
-            la.thermostat.sweep(&mut la.work, px, &mut la.impulse);
+            la.thermostat
+                .sweep(&mut la.work, &self.bx, px, &mut la.impulse);
             la.changed.clear();
             la.changed.resize(total - n, false);
             // Back to the sources: after phase 0 the edge columns it changed (the halo

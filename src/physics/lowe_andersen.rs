@@ -196,9 +196,6 @@ pub struct LaWork {
     /// This step's pairs within rc, in sweep order, and where each colour starts.
     pub pairs: Vec<[u32; 2]>,
     pub colour_start: [usize; 9],
-    /// The box's sides and their halves at the select, for [`LaWork::separation`].
-    length: [f64; 3],
-    half: [f64; 3],
     /// The accepted pairs of this step, in sweep order, the Philox words 0 and 1 of each,
     /// and its Gaussian number.
     accepted: Vec<u32>,
@@ -635,7 +632,6 @@ impl LaWork {
         const CHUNK: usize = 256;
         let rc2 = rc * rc;
         let l = bx.length;
-        (self.length, self.half) = (l, l.map(|v| 0.5 * v));
         self.pairs.clear();
         self.acc.clear();
         self.acc.resize(self.entries(), [0; 3]);
@@ -688,15 +684,10 @@ impl LaWork {
     /// the very operations of [`LaWork::select_forces`], so the bits it tested. Computed
     /// again for the accepted pairs (Gamma dt of them) rather than kept for all.
     #[inline(always)]
-    pub fn separation(&self, k: usize) -> [f64; 4] {
+    pub fn separation(&self, k: usize, bx: &SimBox) -> [f64; 4] {
         let [lo, hi] = self.pairs[k].map(|e| e as usize);
-        let d = [0usize, 1, 2].map(|a| {
-            min_image_axis(
-                self.xs[a][lo] - self.xs[a][hi],
-                self.length[a],
-                self.half[a],
-            )
-        });
+        let (l, h) = (bx.length, bx.half());
+        let d = [0usize, 1, 2].map(|a| min_image_axis(self.xs[a][lo] - self.xs[a][hi], l[a], h[a]));
         [d[0], d[1], d[2], d[0] * d[0] + d[1] * d[1] + d[2] * d[2]]
     }
 
@@ -787,7 +778,7 @@ impl LoweAndersen {
     /// The exchanges of the four colours of x-parity `px`, in the recorded order (after
     /// [`LaWork::select_forces`] and [`LoweAndersen::draw`]). Adds the momentum given to each
     /// frozen body to `impulse`. Returns the number of exchanges.
-    pub fn sweep(&self, w: &mut LaWork, px: usize, impulse: &mut [[f64; 3]]) -> u64 {
+    pub fn sweep(&self, w: &mut LaWork, bx: &SimBox, px: usize, impulse: &mut [[f64; 3]]) -> u64 {
         let (from, to) = (
             w.colour_start[4 * px] as u32,
             w.colour_start[4 * px + 4] as u32,
@@ -797,7 +788,7 @@ impl LoweAndersen {
         for q in a..b {
             let (k, g) = (w.accepted[q] as usize, w.gauss[q]);
             let (lo, hi) = (w.pairs[k][0] as usize, w.pairs[k][1] as usize);
-            self.exchange(w, lo, hi, w.separation(k), g, impulse);
+            self.exchange(w, lo, hi, w.separation(k, bx), g, impulse);
         }
         (b - a) as u64
     }
@@ -1060,7 +1051,7 @@ mod tests {
         for (k, &[lo, hi]) in w.pairs.iter().enumerate() {
             let key = (w.id[lo as usize], w.id[hi as usize]);
             let want = within[&key];
-            let got = w.separation(k);
+            let got = w.separation(k, &bx);
             for c in 0..4 {
                 assert_eq!(got[c].to_bits(), want[c].to_bits(), "pair {key:?}");
             }
@@ -1078,7 +1069,7 @@ mod tests {
         let mut total = 0;
         for px in 0..2 {
             w.load_v(|s| vel[s as usize % n]);
-            total += la.sweep(&mut w, px, &mut []);
+            total += la.sweep(&mut w, &bx, px, &mut []);
             for j in 0..w.ncols {
                 if w.column_in_phase(j, px) {
                     for k in w.column_entries(j) {
@@ -1142,7 +1133,7 @@ mod tests {
                 w.load_v(|s| if s == 0 { v } else { [0.0; 3] });
                 la.draw(&mut w, step);
                 let before = v[0];
-                la.sweep(&mut w, 0, &mut impulse);
+                la.sweep(&mut w, &bx, 0, &mut impulse);
                 v = w.v[0];
                 s1 += v[0];
                 s2 += v[0] * v[0];
