@@ -23,8 +23,9 @@
 //!    otherwise **forward** x (and v~) to the existing ghosts;
 //! 4. **forces**, each summed in fixed point:
 //!    a. pairs: neighbour-list pair loop (owner-computes); with Lowe-Andersen instead the
-//!    thermostat's listed pairs within rc now, in the sweep order, their conservative forces,
-//!    the ghost rows **reverse**-summed to their owners;
+//!    thermostat's listed pairs within rc now, in the sweep order, their conservative forces
+//!    and step 6's random words (which depend on the pairs and the step only), then the
+//!    ghost rows **reverse**-summed to their owners;
 //!    b. **bonded** forces (filaments: FENE + LJ bonds, cosine bending): each term computed
 //!    once, on the rank that owns a bond's first atom or an angle's middle one (its partners,
 //!    within r_max <= rc, are owned or ghosts; the map from ids is made at each rebuild),
@@ -34,9 +35,10 @@
 //!    surface, its reaction to the wall's drag (`physics/wall_force.rs`);
 //! 5. **integrate, second half**: v += dt/2 f/m;
 //! 6. **Lowe-Andersen** (only when it is the thermostat), on the pairs of step 4: forward v
-//!    to the ghosts, the exchanges of the four colours with even x-corner, **reverse**
-//!    changed ghost velocities to their owners, forward v again, the four odd colours,
-//!    reverse again; the exchanges with wall particles add to the walls' drag;
+//!    to the ghosts, the exchanges of the four colours with even x-corner, **settle** (the
+//!    changed ghost velocities to their owners and the owners' to the ghosts, one message
+//!    each way), the four odd colours, **reverse** the changed ghost velocities; the
+//!    exchanges with wall particles add to the walls' drag;
 //! 7. **controllers** (FBC's density correction, EBC's shear force): each step adds this
 //!    rank's particles to integer sums; every `walls.update_every` steps the sums are
 //!    reduced over all ranks ([`Transport::sum_i64`]) and the controllers updated from
@@ -550,6 +552,10 @@ impl Engine {
             }
         }
         self.timers.lap(Section::Pair);
+        // The words depend on the pairs and the step only: drawn before the reverse, which
+        // waits on the neighbours, rather than after it in step 6.
+        la.thermostat.draw(&mut la.work, self.step);
+        self.timers.lap(Section::Thermostat);
         self.halo.reverse_sum(t, &la.ghost_acc, n, &mut self.acc);
         self.timers.lap(Section::Comm);
         overflow
@@ -562,15 +568,16 @@ impl Engine {
         let Some(la) = self.la.as_mut() else { return };
         let p = &mut self.p;
         let (n, total) = (p.n_local, p.n_total());
-        la.thermostat.draw(&mut la.work, self.step);
         la.ghost_v.clear();
         la.ghost_v.resize(total - n, [0.0; 3]);
         la.impulse.iter_mut().for_each(|q| *q = [0.0; 3]);
         let last = la.work.ncols - 1;
         for px in 0..2 {
-            self.timers.lap(Section::Thermostat);
-            self.halo.forward_ghosts(t, &p.v, &mut la.ghost_v, n);
-            self.timers.lap(Section::Comm);
+            if px == 0 {
+                self.timers.lap(Section::Thermostat);
+                self.halo.forward_ghosts(t, &p.v, &mut la.ghost_v, n);
+                self.timers.lap(Section::Comm);
+            }
             let (v, gv) = (&p.v, &la.ghost_v);
             let source = |s: u32| {
                 let s = s as usize;
@@ -612,8 +619,13 @@ impl Engine {
                 }
             }
             self.timers.lap(Section::Thermostat);
-            self.halo
-                .reverse_changed(t, &la.ghost_v, &la.changed, n, &mut p.v);
+            if px == 0 {
+                self.halo
+                    .settle_changed(t, &mut p.v, &mut la.ghost_v, &la.changed, n);
+            } else {
+                self.halo
+                    .reverse_changed(t, &la.ghost_v, &la.changed, n, &mut p.v);
+            }
             self.timers.lap(Section::Comm);
         }
     }

@@ -5,7 +5,8 @@
 //! - **forward**: refresh ghost positions (and v~ for DPD) from their owners, every step
 //!   between neighbour-list builds; for Lowe-Andersen also the ghost velocities;
 //! - **reverse**: (Lowe-Andersen only) velocities a rank changed on ghosts go back to their
-//!   owners.
+//!   owners; between the thermostat's two phases a reverse and a forward travel together
+//!   (**settle**).
 //!
 //! Messages are flat `f64` words; integers travel as exact small values or raw bits. What a
 //! migrating particle and a ghost carry is their record in `particles::record`.
@@ -264,11 +265,117 @@ impl Halo {
         let (sl, sr) = (self.sent_left, self.sent_right);
         self.shift_sized(t, 4 * (sl.1 - sl.0), 4 * (sr.1 - sr.0));
         for (buf, range) in [(&self.recv_left, sl), (&self.recv_right, sr)] {
-            for (k, r) in buf.chunks_exact(4).enumerate() {
-                if r[0] != 0.0 {
-                    owned[range.0 + k] = [r[1], r[2], r[3]];
-                }
+            apply_changed(buf, &mut owned[range.0..range.1]);
+        }
+    }
+
+    /// [`Halo::reverse_changed`] followed by [`Halo::forward_ghosts`], in one message each
+    /// way: to a neighbour go the owned rows it holds as ghosts, then our ghost rows of its
+    /// particles with their `changed` flags. Both reach the same values as the two verbs
+    /// because exactly one copy of a particle (owned or ghost) changed: a changed ghost
+    /// overwrites its owner, and an owner's row overwrites a ghost we left unchanged.
+    pub fn settle_changed(
+        &mut self,
+        t: &dyn Transport,
+        owned: &mut [[f64; 3]],
+        ghosts: &mut [[f64; 3]],
+        changed: &[bool],
+        n_local: usize,
+    ) {
+        let (gl, gr, sl, sr) = (
+            self.ghosts_left,
+            self.ghosts_right,
+            self.sent_left,
+            self.sent_right,
+        );
+        for (buf, sent, ghost) in [
+            (&mut self.send_left, sl, gl),
+            (&mut self.send_right, sr, gr),
+        ] {
+            buf.clear();
+            for row in &owned[sent.0..sent.1] {
+                buf.extend_from_slice(row);
+            }
+            for g in ghost.0 - n_local..ghost.1 - n_local {
+                buf.push(changed[g] as u8 as f64);
+                buf.extend_from_slice(&ghosts[g]);
             }
         }
+        // From the left: its rows of our left ghosts, then its copies of our first column.
+        let len = |ghost: (usize, usize), sent: (usize, usize)| {
+            3 * (ghost.1 - ghost.0) + 4 * (sent.1 - sent.0)
+        };
+        self.shift_sized(t, len(gl, sl), len(gr, sr));
+        for (buf, ghost, sent) in [(&self.recv_left, gl, sl), (&self.recv_right, gr, sr)] {
+            let (rows, copies) = buf.split_at(3 * (ghost.1 - ghost.0));
+            for (k, r) in rows.chunks_exact(3).enumerate() {
+                let g = ghost.0 - n_local + k;
+                if !changed[g] {
+                    ghosts[g] = [r[0], r[1], r[2]];
+                }
+            }
+            apply_changed(copies, &mut owned[sent.0..sent.1]);
+        }
+    }
+}
+
+/// Rows (flag, v) of a neighbour's ghost copies onto their owned particles: a set flag
+/// overwrites.
+fn apply_changed(rows: &[f64], owned: &mut [[f64; 3]]) {
+    for (o, r) in owned.iter_mut().zip(rows.chunks_exact(4)) {
+        if r[0] != 0.0 {
+            *o = [r[1], r[2], r[3]];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::comm::local::LocalTransport;
+
+    /// One rank, its own neighbour: six owned particles, columns (0, 1) and (4, 5) sent, so
+    /// ghosts 6, 7 copy 4, 5 and ghosts 8, 9 copy 0, 1.
+    fn one_rank() -> (Halo, Particles) {
+        let mut p = Particles::with_capacity(10, 0);
+        for i in 0..6u32 {
+            let x = [i as f64, 0.0, 0.0];
+            let v = [10.0 + i as f64, 0.0, 0.0];
+            p.push_local(i, 0, u16::MAX, x, v, [0.0; 3], [0.0; 3], [0; 3], &[]);
+        }
+        let mut h = Halo::new(0);
+        h.borders(&LocalTransport, &mut p, (0, 2), (4, 6));
+        (h, p)
+    }
+
+    #[test]
+    fn settle_gives_what_reverse_then_forward_give() {
+        let t = LocalTransport;
+        let (mut h, p) = one_rank();
+        let n = p.n_local;
+        let mut ghosts = vec![[0.0; 3]; 4];
+        h.forward_ghosts(&t, &p.v, &mut ghosts, n);
+        // One copy of each shared particle changes, or none: owned 0 and 4 here, the ghost
+        // copies of 1 (ghost 9) and 5 (ghost 7); particle 2 and 3 are not shared.
+        let mut owned = p.v.clone();
+        owned[0] = [1.0, 2.0, 3.0];
+        owned[4] = [4.0, 5.0, 6.0];
+        ghosts[3] = [7.0, 8.0, 9.0];
+        ghosts[1] = [-1.0, -2.0, -3.0];
+        let changed = [false, true, false, true];
+        let (mut o1, mut g1) = (owned.clone(), ghosts.clone());
+        h.reverse_changed(&t, &g1, &changed, n, &mut o1);
+        h.forward_ghosts(&t, &o1, &mut g1, n);
+        let (mut o2, mut g2) = (owned.clone(), ghosts.clone());
+        h.settle_changed(&t, &mut o2, &mut g2, &changed, n);
+        assert_eq!(o1, o2);
+        assert_eq!(g1, g2);
+        assert_eq!(o2[1], [7.0, 8.0, 9.0]);
+        assert_eq!(o2[5], [-1.0, -2.0, -3.0]);
+        for (g, src) in [4, 5, 0, 1].into_iter().enumerate() {
+            assert_eq!(g2[g], o2[src], "ghost {g} against its owner {src}");
+        }
+        assert_eq!(o2[0], [1.0, 2.0, 3.0]);
+        assert_eq!(o2[4], [4.0, 5.0, 6.0]);
     }
 }
