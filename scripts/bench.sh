@@ -190,6 +190,6 @@ for n in 1 2; do
     up="$(grep '^start-up' "$tmp/whole.out" | sed -E 's/^start-up ([0-9.]+) s.*/\1/')"
     fin="$(grep '^start-up' "$tmp/whole.out" | sed -E 's/.* finish ([0-9.]+) s.*/\1/')"
     awk -v n="$n" -v w="$(awk -v a="$w0" -v b="$w1" 'BEGIN { print b - a }')" -v l="$loop" -v u="$up" -v f="$fin" 'BEGIN {
-        printf "bench, 1000 steps, %d rank(s)%s: whole process %.2f s = loop %.2f s + start-up %.2f s + finish %.2f s + process and MPI start and exit %.2f s; all but the loop %.1f %% of it (goal < 5 %%)\n",
-            n, n == 1 ? " without mpirun" : " under mpirun", w, l, u, f, w - l - u - f, 100 * (w - l) / l }'
+        printf "bench, 1000 steps, %d rank(s)%s: whole process %.2f s = loop %.2f s + start-up %.2f s + finish %.2f s + process and MPI start and exit %.2f s; start-up and finish %.1f %% of the loop (goal < 5 %%), all but the loop %.1f %%\n",
+            n, n == 1 ? " without mpirun" : " under mpirun", w, l, u, f, w - l - u - f, 100 * (u + f) / l, 100 * (w - l) / l }'
 done
