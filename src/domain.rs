@@ -194,6 +194,22 @@ impl Decomposition {
         self.col_start[r + 1] - self.col_start[r]
     }
 
+    /// First column of every rank, plus the end.
+    pub fn col_starts(&self) -> &[usize] {
+        &self.col_start
+    }
+
+    /// Moves the slab boundaries to `col_start` (first column of every rank plus the end,
+    /// as [`balanced_cut`] gives it). The particles follow at the next exchange.
+    pub fn set_columns(&mut self, col_start: &[usize]) {
+        debug_assert_eq!(col_start.len(), self.nranks + 1);
+        debug_assert_eq!(col_start[self.nranks], self.ncx_global);
+        self.col_start.clear();
+        self.col_start.extend_from_slice(col_start);
+        self.col0 = col_start[self.rank];
+        self.ncx = col_start[self.rank + 1] - self.col0;
+    }
+
     /// Number of cells of the extended grid (one ghost column each side).
     pub fn n_ext_cells(&self) -> usize {
         (self.ncx + 2) * self.ncy * self.ncz
@@ -219,9 +235,87 @@ impl Decomposition {
     }
 }
 
+/// A slab cut for measured costs, or `None` when the present one is as good. `cost[r]` is
+/// rank r's compute time over the same steps; each of its columns is taken to cost
+/// `cost[r] / columns`. Every inner boundary goes to the column where the cost to its left
+/// comes closest to its share of the total, but moves by one column at most (a single
+/// measurement is noisy), and every rank keeps `min_cols`. Column 0 stays rank 0's first.
+/// The new cut is written to `out` and taken only when its largest predicted rank cost is
+/// at least `gain` (a fraction) below the largest measured one.
+pub fn balanced_cut(
+    col_start: &[usize],
+    cost: &[f64],
+    min_cols: usize,
+    gain: f64,
+    out: &mut Vec<usize>,
+) -> bool {
+    let n = cost.len();
+    let end = col_start[n];
+    if n < 2 || cost.iter().any(|c| !c.is_finite() || *c <= 0.0) {
+        return false;
+    }
+    let per_col = |c: usize| {
+        let r = col_start.partition_point(|&s| s <= c) - 1;
+        cost[r] / (col_start[r + 1] - col_start[r]) as f64
+    };
+    let total: f64 = cost.iter().sum();
+    out.clear();
+    out.push(0);
+    for k in 1..n {
+        let (old, target) = (col_start[k], total * k as f64 / n as f64);
+        let left = |b: usize| (0..b).map(per_col).sum::<f64>();
+        let best = [old.saturating_sub(1), old, old + 1]
+            .into_iter()
+            .filter(|&b| b >= out[k - 1] + min_cols && b + min_cols * (n - k) <= end)
+            .min_by(|&a, &b| {
+                (left(a) - target)
+                    .abs()
+                    .total_cmp(&(left(b) - target).abs())
+            });
+        match best {
+            Some(b) => out.push(b),
+            None => return false,
+        }
+    }
+    out.push(end);
+    let predicted = (0..n)
+        .map(|r| (out[r]..out[r + 1]).map(per_col).sum::<f64>())
+        .fold(0.0, f64::max);
+    let measured = cost.iter().copied().fold(0.0, f64::max);
+    out[..] != col_start[..] && predicted <= (1.0 - gain) * measured
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_slow_rank_gives_up_one_column_at_a_time() {
+        let mut out = Vec::new();
+        // Equal costs: nothing to gain.
+        assert!(!balanced_cut(&[0, 7, 14], &[1.0, 1.0], 2, 0.03, &mut out));
+        // Rank 1 half again as slow per column: one column goes to rank 0, not three.
+        assert!(balanced_cut(&[0, 7, 14], &[1.0, 1.5], 2, 0.03, &mut out));
+        assert_eq!(out, [0, 8, 14]);
+        // Three ranks, rank 0 slow: each boundary to its share of the total (1.5 a rank).
+        assert!(balanced_cut(
+            &[0, 4, 9, 14],
+            &[2.0, 1.25, 1.25],
+            2,
+            0.03,
+            &mut out
+        ));
+        assert_eq!(out, [0, 3, 8, 14]);
+        // A rank at its minimum keeps it.
+        assert!(!balanced_cut(&[0, 12, 14], &[1.0, 5.0], 2, 0.03, &mut out));
+        // 10 % apart: a column is a seventh of a slab, so moving it gains under 3 %.
+        assert!(!balanced_cut(&[0, 7, 14], &[1.0, 1.1], 2, 0.03, &mut out));
+        // 30 % apart: rank 0 gives a column, 1.19 against 1.3 for the slower rank.
+        assert!(balanced_cut(&[0, 7, 14], &[1.3, 1.0], 2, 0.05, &mut out));
+        assert_eq!(out, [0, 6, 14]);
+        // No measurement, no move.
+        assert!(!balanced_cut(&[0, 7, 14], &[0.0, 1.0], 2, 0.03, &mut out));
+    }
 
     #[test]
     fn min_image_is_antisymmetric_and_short() {

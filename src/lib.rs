@@ -6,6 +6,7 @@
 // indexed.
 #![allow(clippy::needless_range_loop)]
 
+pub mod balance;
 pub mod bodies;
 pub mod checkpoint;
 pub mod comm;

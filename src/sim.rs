@@ -10,6 +10,8 @@
 //! 2. **wrap** positions into the box, counting images;
 //! 3. **decide** (one max-reduction) whether any particle moved more than skin/2 since the
 //!    neighbour list was built; if so, **rebuild**:
+//!    0. with `run.balance_every`, at every so many rebuilds the **slab balance** (one sum
+//!    of the ranks' compute times) may move slab boundaries by whole columns;
 //!    a. **exchange**: particles whose column belongs to a neighbour migrate;
 //!    b. **sort** owned particles by cell (contiguous cells, contiguous halo columns);
 //!    c. **borders**: first/last owned column -> neighbours' ghosts (id, species, body, x);
@@ -53,6 +55,7 @@
 //! When the list is rebuilt changes no bit of the trajectory: every pair within rc is in any
 //! valid list, and each pair's force does not depend on where or when it is found.
 
+use crate::balance::SlabBalance;
 use crate::comm::halo::{Halo, LostParticle};
 use crate::comm::Transport;
 use crate::domain::{Decomposition, SimBox};
@@ -185,6 +188,8 @@ pub struct Engine {
     pub walls: Option<Walls>,
     /// Wall time per section of the step; the driver charges its own work to `Other`.
     pub timers: Timers,
+    /// Slab boundaries moved by measured compute time (more than one rank only).
+    pub balance: Option<SlabBalance>,
 }
 
 /// What the Lowe-Andersen step keeps between steps (see step 6).
@@ -249,6 +254,7 @@ impl Engine {
             bonded: None,
             walls: None,
             timers: Timers::default(),
+            balance: None,
         }
     }
 
@@ -501,6 +507,7 @@ impl Engine {
         t.max_i64(&mut expired);
         self.timers.lap(Section::Comm);
         if expired[0] != 0 {
+            self.balance_slabs(t);
             self.rebuild(t);
         } else {
             let vt = if self.pair.needs_velocity() {
@@ -691,6 +698,30 @@ impl Engine {
                 far | (d[0] * d[0] + d[1] * d[1] + d[2] * d[2] >= lim)
             })
         })
+    }
+
+    /// Before a rebuild (whose exchange then moves the particles): maybe new slab
+    /// boundaries from the ranks' compute times (`balance.rs`). Lowe-Andersen ranks keep
+    /// the two columns its sweep needs, and follow their new columns.
+    fn balance_slabs(&mut self, t: &dyn Transport) {
+        let Some(b) = &mut self.balance else { return };
+        let totals = self.timers.totals();
+        let busy: f64 = [
+            Section::Pair,
+            Section::Neighbour,
+            Section::Integrate,
+            Section::Thermostat,
+        ]
+        .iter()
+        .map(|&s| totals[s as usize])
+        .sum();
+        let min_cols = if self.la.is_some() { 2 } else { 1 };
+        if b.before_build(t, &mut self.dec, busy, min_cols) {
+            if let Some(la) = &mut self.la {
+                (la.c0, la.c1) = la_columns(&self.dec, self.dec.rank);
+            }
+        }
+        self.timers.lap(Section::Comm);
     }
 
     fn rebuild(&mut self, t: &dyn Transport) {

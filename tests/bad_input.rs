@@ -398,6 +398,7 @@ const ROWS: &[Row] = &[
     (P, "run.equilibrate", "-5", &["'run.equilibrate'", "= -5:", "integer >= 0"]),
     (P, "run.seed", "1.5", &["'run.seed'", "= 1.5:", "integer >= 0"]),
     (P, "run.skin", "-0.1", &["'run.skin'", "= -0.1:", ">= 0"]),
+    (P, "run.balance_every", "-1", &["'run.balance_every'", "= -1:", "integer >= 0"]),
     (P, "run.colour", "3", &["'run.colour'", "= 3:", "unknown key"]),
     // [output]
     (P, "output.file", "\"\"", &["'output.file'", "= \"\":", "must not be empty"]),

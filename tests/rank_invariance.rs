@@ -107,6 +107,77 @@ fn compare_ranks(scene_text: &str, tag: &str, ranks: &[usize]) {
     }
 }
 
+/// A Lowe-Andersen fluid whose grid has 8 columns: room to move slab boundaries.
+const LA_FLUID: &str = r#"
+[box]
+length = [12, 6, 6]
+[fluid]
+density = 3.0
+a = 25.0
+[thermostat]
+kind = "lowe-andersen"
+rate = 10.0
+[run]
+dt = 0.01
+steps = 400
+seed = 31
+[observe]
+every = 50
+"#;
+
+/// Slab boundaries that move during the run (the balance, forced by a skewed measurement
+/// of one rank's time) change no bit: everything at once, and a Lowe-Andersen fluid, on 2
+/// and 3 ranks against 1.
+#[test]
+fn moving_slab_boundaries_change_no_bit() {
+    for (tag, text) in [("balance-everything", EVERYTHING), ("balance-la", LA_FLUID)] {
+        let dir = scratch(tag);
+        let scene = write(&dir, "scene.toml", text);
+        let scene = scene.to_str().unwrap();
+        let one = dir.join("r1.h5");
+        let steps = ["--steps", "400"];
+        run_ok(
+            1,
+            &[
+                scene,
+                "--quiet",
+                steps[0],
+                steps[1],
+                "--output",
+                one.to_str().unwrap(),
+            ],
+        );
+        let reference = final_state_bits(&one);
+        for (n, skew) in [(2, "1:3"), (3, "2:4")] {
+            let out = dir.join(format!("r{n}.h5"));
+            let args = [scene, steps[0], steps[1], "--set", "run.balance_every=1"];
+            let o = out.to_str().unwrap();
+            let r = run_env(
+                n,
+                &[&args[..], &["--output", o]].concat(),
+                &[("DPD_PAR_BALANCE_SKEW", skew)],
+            );
+            assert!(r.status.success(), "{tag} on {n} ranks: {}", stderr(&r));
+            let text = stdout(&r);
+            let moves: u64 = text
+                .lines()
+                .find_map(|l| {
+                    l.strip_prefix("slab balance: ")?
+                        .split(' ')
+                        .next()?
+                        .parse()
+                        .ok()
+                })
+                .unwrap_or_else(|| panic!("{tag} on {n} ranks: no balance line in {text}"));
+            assert!(moves >= 1, "{tag} on {n} ranks: no boundary moved");
+            assert!(
+                final_state_bits(&out) == reference,
+                "{tag}: the state on {n} ranks after {moves} boundary moves differs from 1 rank's"
+            );
+        }
+    }
+}
+
 #[test]
 fn dpd_fluid_is_byte_identical_on_1_2_3_4_ranks() {
     compare_ranks(FLUID, "fluid", &[1, 2, 3, 4]);

@@ -232,6 +232,9 @@ pub struct Run {
     pub seed: u64,
     /// Verlet skin (speed only; trajectories do not depend on it).
     pub skin: f64,
+    /// List builds between slab balances on more than one rank (0: slabs stay equal).
+    /// Speed only: no trajectory depends on where the slabs are cut.
+    pub balance_every: u64,
 }
 
 #[derive(Clone, Debug, Serialize)]

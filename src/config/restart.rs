@@ -1,13 +1,18 @@
 //! What a restart may change: the resolved scene of the checkpoint against the scene now.
 //! Only keys that leave the trajectory and the observers' layout alone may differ: how long
-//! the run goes on (`run.steps`), where and how often it writes (`output.*`), and how often it
-//! samples (`observe.every`). Everything else is the same or the restart is refused, naming
-//! the first key that differs.
+//! the run goes on (`run.steps`), where and how often it writes (`output.*`), how often it
+//! samples (`observe.every`), and how often the slabs are balanced (`run.balance_every`).
+//! Everything else is the same or the restart is refused, naming the first key that differs.
 
 use toml::Value;
 
 /// Keys that may differ, as dotted paths; a path ending in `.*` covers its whole table.
-const MAY_CHANGE: [&str; 3] = ["run.steps", "output.*", "observe.every"];
+const MAY_CHANGE: [&str; 4] = [
+    "run.steps",
+    "output.*",
+    "observe.every",
+    "run.balance_every",
+];
 
 /// Compares the checkpoint's resolved scene (`then`) with this run's (`now`). A plain key
 /// that only `now` has, inside a table both have, is a key newer than the checkpoint: it is

@@ -261,6 +261,7 @@ pub fn run(r: &mut Reader) -> Result<Run, InputError> {
         equilibrate: r.u64("run.equilibrate", Some(0))?,
         seed: r.u64("run.seed", Some(1))?,
         skin: r.non_negative("run.skin", Some(0.3))?,
+        balance_every: r.u64("run.balance_every", Some(0))?,
     };
     if run.steps >= (1u64 << 48) {
         return Err(r.err("run.steps", &run.steps.to_string(), "must be below 2^48"));

@@ -97,6 +97,15 @@ pub fn finish(
             }
         );
         print_sections(&sections, t.size());
+        if let Some(b) = &sim.engine.balance {
+            let d = &sim.engine.dec;
+            let cols: Vec<String> = (0..d.nranks).map(|r| d.columns_of(r).to_string()).collect();
+            println!(
+                "slab balance: {} moves, columns per rank at the end {}",
+                b.moves,
+                cols.join("/")
+            );
+        }
         let finished = finishing.elapsed().as_secs_f64();
         println!(
             "start-up {startup:.2} s (scene, initial state, output set-up, first forces), finish {finished:.2} s (final snapshot, results): {:.1} % and {:.1} % of the loop",

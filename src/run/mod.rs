@@ -143,7 +143,7 @@ pub fn load(t: &dyn Transport, o: &Options) -> Result<Loaded, Failure> {
         // Every rank read the same checkpoint: the same verdict everywhere.
         let newer = config::restart::compare(&r.scene_toml, &resolved).map_err(|e| {
             Failure::Input(format!(
-                "{}: --restart '{path}': {e}; a restart may change only run.steps, output.* and observe.every",
+                "{}: --restart '{path}': {e}; a restart may change only run.steps, output.*, observe.every and run.balance_every",
                 o.scene
             ))
         })?;

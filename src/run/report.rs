@@ -127,6 +127,12 @@ pub(super) fn print_startup(
         d.ncz,
         e.skin()
     );
+    if let Some(b) = &e.balance {
+        println!(
+            "  slab balance: every {} list builds, by the ranks' compute time, in whole columns (run.balance_every)",
+            b.every()
+        );
+    }
     println!("  particles per rank: {}", parts.join(" "));
     println!("  vector kernels: {}", crate::cpu::describe());
 }

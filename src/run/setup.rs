@@ -6,6 +6,7 @@ use super::state::finish_unstable;
 use super::status::agree;
 use super::wall_layers::{wall_layers, Bulk};
 use super::{observers, report, Loaded, Options};
+use crate::balance::SlabBalance;
 use crate::checkpoint;
 use crate::comm::Transport;
 use crate::config::{self, Noise, Reflection, Scene, ThermostatKind, WallBoundary};
@@ -218,6 +219,10 @@ pub fn build(
             scene.n_slots() + 2 * scene.walls.is_some() as usize,
             th.frozen_own_mass,
         );
+    }
+    if t.size() > 1 && scene.run.balance_every > 0 {
+        let every = scene.run.balance_every;
+        engine.balance = Some(SlabBalance::new(every, t.size(), balance_skew()));
     }
     let out = create_output(t, &o.scene, &scene, &l.input_text, &l.resolved)?;
     if let (Some(out), false) = (&out, scene.filaments.is_empty()) {
@@ -588,4 +593,12 @@ fn create_output(
         ))
     })?;
     Ok(out)
+}
+
+/// `DPD_PAR_BALANCE_SKEW=r:f`, a testing aid: rank r's measured compute time counts f
+/// times, so that the slab balance moves boundaries on a machine whose ranks run evenly.
+fn balance_skew() -> Option<(usize, f64)> {
+    let v = std::env::var("DPD_PAR_BALANCE_SKEW").ok()?;
+    let (r, f) = v.split_once(':')?;
+    Some((r.parse().ok()?, f.parse().ok()?))
 }
