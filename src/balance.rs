@@ -1,9 +1,9 @@
 //! Slab balance: at every `every`-th list build the ranks share their compute time since the
 //! last balance (one sum over ranks) and move slab boundaries by whole columns where
 //! [`balanced_cut`] predicts a gain at two balances in a row, as LAMMPS's `fix balance`
-//! does for its slabs. On a
-//! shared machine one core can run a third slower than the other for seconds at a time,
-//! and an equal cut then leaves the faster rank waiting at every exchange.
+//! does for its slabs. On a shared machine one core can run a third slower than the other
+//! for seconds at a time, and an equal cut then leaves the faster rank waiting at every
+//! exchange.
 //!
 //! No bit of a trajectory depends on where the slabs are cut (each pair's force and the
 //! Lowe-Andersen order are fixed by the particles alone), so the balance changes only speed.

@@ -235,13 +235,13 @@ impl Decomposition {
     }
 }
 
-/// A slab cut for measured costs, or `None` when the present one is as good. `cost[r]` is
-/// rank r's compute time over the same steps; each of its columns is taken to cost
-/// `cost[r] / columns`. Every inner boundary goes to the column where the cost to its left
-/// comes closest to its share of the total, but moves by one column at most (a single
-/// measurement is noisy), and every rank keeps `min_cols`. Column 0 stays rank 0's first.
-/// The new cut is written to `out` and taken only when its largest predicted rank cost is
-/// at least `gain` (a fraction) below the largest measured one.
+/// A slab cut for measured costs, into `out` (first column of every rank plus the end);
+/// true when it differs from `col_start` and its largest predicted rank cost is at least
+/// `gain` (a fraction) below the largest measured one. `cost[r]` is rank r's compute time
+/// over the same steps; each of its columns is taken to cost `cost[r] / columns`. Every
+/// inner boundary goes to the column where the cost to its left comes closest to its share
+/// of the total, but moves by one column at most (a single measurement is noisy), and every
+/// rank keeps `min_cols`. Column 0 stays rank 0's first.
 pub fn balanced_cut(
     col_start: &[usize],
     cost: &[f64],
@@ -308,7 +308,7 @@ mod tests {
         assert_eq!(out, [0, 3, 8, 14]);
         // A rank at its minimum keeps it.
         assert!(!balanced_cut(&[0, 12, 14], &[1.0, 5.0], 2, 0.03, &mut out));
-        // 10 % apart: a column is a seventh of a slab, so moving it gains under 3 %.
+        // 10 % apart: a column is a seventh of a slab, so moving one would not help.
         assert!(!balanced_cut(&[0, 7, 14], &[1.0, 1.1], 2, 0.03, &mut out));
         // 30 % apart: rank 0 gives a column, 1.19 against 1.3 for the slower rank.
         assert!(balanced_cut(&[0, 7, 14], &[1.3, 1.0], 2, 0.05, &mut out));
