@@ -194,6 +194,14 @@ impl Decomposition {
         self.col_start[r + 1] - self.col_start[r]
     }
 
+    /// Columns per rank as "7/7", for the reports.
+    pub fn columns_text(&self) -> String {
+        let cols: Vec<String> = (0..self.nranks)
+            .map(|r| self.columns_of(r).to_string())
+            .collect();
+        cols.join("/")
+    }
+
     /// First column of every rank, plus the end.
     pub fn col_starts(&self) -> &[usize] {
         &self.col_start

@@ -256,10 +256,7 @@ impl Halo {
         let (gl, gr) = (self.ghosts_left, self.ghosts_right);
         for (buf, range) in [(&mut self.send_left, gl), (&mut self.send_right, gr)] {
             buf.clear();
-            for g in range.0 - n_local..range.1 - n_local {
-                buf.push(changed[g] as u8 as f64);
-                buf.extend_from_slice(&ghosts[g]);
-            }
+            push_changed(buf, ghosts, changed, range.0 - n_local..range.1 - n_local);
         }
         // From the left comes what the left neighbour holds of our first column.
         let (sl, sr) = (self.sent_left, self.sent_right);
@@ -296,10 +293,7 @@ impl Halo {
             for row in &owned[sent.0..sent.1] {
                 buf.extend_from_slice(row);
             }
-            for g in ghost.0 - n_local..ghost.1 - n_local {
-                buf.push(changed[g] as u8 as f64);
-                buf.extend_from_slice(&ghosts[g]);
-            }
+            push_changed(buf, ghosts, changed, ghost.0 - n_local..ghost.1 - n_local);
         }
         // From the left: its rows of our left ghosts, then its copies of our first column.
         let len = |ghost: (usize, usize), sent: (usize, usize)| {
@@ -316,6 +310,19 @@ impl Halo {
             }
             apply_changed(copies, &mut owned[sent.0..sent.1]);
         }
+    }
+}
+
+/// Rows (flag, v) of the ghosts `range` (ghost numbers), for [`apply_changed`] on the owner.
+fn push_changed(
+    buf: &mut Vec<f64>,
+    ghosts: &[[f64; 3]],
+    changed: &[bool],
+    range: std::ops::Range<usize>,
+) {
+    for g in range {
+        buf.push(changed[g] as u8 as f64);
+        buf.extend_from_slice(&ghosts[g]);
     }
 }
 

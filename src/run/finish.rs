@@ -98,12 +98,10 @@ pub fn finish(
         );
         print_sections(&sections, t.size());
         if let Some(b) = &sim.engine.balance {
-            let d = &sim.engine.dec;
-            let cols: Vec<String> = (0..d.nranks).map(|r| d.columns_of(r).to_string()).collect();
             println!(
                 "slab balance: {} moves, columns per rank at the end {}",
                 b.moves,
-                cols.join("/")
+                sim.engine.dec.columns_text()
             );
         }
         let finished = finishing.elapsed().as_secs_f64();

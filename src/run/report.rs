@@ -116,13 +116,12 @@ pub(super) fn print_startup(
             scene.run.steps, s.first
         );
     }
-    let cols: Vec<String> = (0..d.nranks).map(|r| d.columns_of(r).to_string()).collect();
     let parts: Vec<String> = counts.iter().map(|c| format!("{c}")).collect();
     println!(
         "  decomposition: {} rank(s), slabs along x of {} columns ({} per rank), cells {}x{} in y,z, Verlet skin {:.3}",
         d.nranks,
         d.ncx_global,
-        cols.join("/"),
+        d.columns_text(),
         d.ncy,
         d.ncz,
         e.skin()
